@@ -1,0 +1,48 @@
+# Two commands set everything up on a fresh machine: `make book` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed-stamp
+
+.PHONY: book test unit notebooks browser lab voila bench clean vendor
+
+# (Re)create the virtual environment when pyproject.toml changes.
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[book,test,lab]"
+	touch $(STAMP)
+
+# JavaScript the offline book needs, from npm into _static/ (never a CDN).
+vendor: _static/.vendored
+_static/.vendored: package.json scripts/vendor_js.sh
+	bash scripts/vendor_js.sh
+	touch $@
+
+book: $(STAMP) vendor
+	rm -rf _build
+	$(VENV)/bin/jupyter-book build . -W -n --keep-going
+
+unit: $(STAMP)
+	$(PY) -m pytest -q -n 2 tests --ignore=tests/test_browser.py
+
+notebooks: $(STAMP)
+	$(PY) -m pytest -q -n 2 --dist loadscope --nbval-lax --nbval-current-env book/
+
+browser: $(STAMP)
+	$(PY) -m pytest -q tests/test_browser.py
+
+test: $(STAMP)
+	$(PY) -m pytest -q -n 2 --dist loadscope tests book/ --nbval-lax --nbval-current-env --ignore=tests/test_browser.py
+
+lab: $(STAMP)
+	$(VENV)/bin/jupyter lab book/
+
+voila: $(STAMP)
+	$(VENV)/bin/voila book/lab.ipynb --port=8866 --Voila.ip=127.0.0.1
+
+bench: $(STAMP)
+	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
+
+clean:
+	rm -rf _build .pytest_cache

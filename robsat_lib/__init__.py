@@ -1,0 +1,16 @@
+"""robsat_lib: the tested library behind the robust saturation control book.
+
+Reproduces Lim, Park & Moon, *Robust saturation controller for linear time-invariant
+system with structured real parameter uncertainties*: the building model (28)-(29),
+the El Centro record, an exact-discretisation simulator, comparison controllers,
+and the LMI machinery of Sections 2-4.
+"""
+from .building import AffineSystem, shear_building, three_story, modal_frequencies_hz, check_box
+from .ground import G, GroundMotion, el_centro, read_at2
+from .simulate import Response, simulate, DivergenceWarning
+
+__all__ = [
+    "AffineSystem", "shear_building", "three_story", "modal_frequencies_hz", "check_box",
+    "G", "GroundMotion", "el_centro", "read_at2",
+    "Response", "simulate", "DivergenceWarning",
+]

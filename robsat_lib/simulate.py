@@ -1,0 +1,297 @@
+"""Time-domain simulation of the building under a ground motion and a bounded control force.
+
+The plant ẋ = A(θ)x + B u + E ẍ_g (28) is discretised exactly at a sub-step h:
+the control is sampled and held over each step (zero-order hold), and the ground
+acceleration is linearly interpolated between record samples (first-order hold),
+which the augmented matrix exponential integrates without error. The force is
+clipped to ±u_max (10).
+
+Every controller of the book has the form u = −u_c·φ(g·x) with φ a clipped line
+(``law="sat"``) or a sign (``law="sign"``), so a single compiled kernel (numba)
+runs them all. Any Python callable x → u also works, on a slower path.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg import expm
+
+from .building import AffineSystem
+from .ground import GroundMotion
+
+try:  # numba is a dependency; the fallback keeps the library importable without it
+    from numba import njit
+except ImportError:  # pragma: no cover
+    def njit(*args, **kwargs):
+        return (lambda f: f) if not (args and callable(args[0])) else args[0]
+
+__all__ = ["Response", "simulate", "discretize", "DivergenceWarning", "LAWS"]
+
+LAWS = {"none": 0, "sat": 1, "sign": 2}
+_DIVERGED = 1e6  # |x| beyond a kilometre means the run has blown up
+
+
+class DivergenceWarning(RuntimeWarning):
+    """The simulated state left any physical range; the run was stopped."""
+
+
+@dataclass(frozen=True, eq=False)
+class Response:
+    """A simulated time history.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Time (s), at every sub-step h.
+    x : ndarray, shape (N, n)
+        State [x_1 … x_n, ẋ_1 … ẋ_n] relative to the ground (m, m/s).
+    u : ndarray, shape (N,)
+        Control force (N), held over [t_k, t_k + h).
+    drift : ndarray, shape (N, n_dof)
+        Interstory drifts (m).
+    abs_acc : ndarray, shape (N, n_dof)
+        Absolute floor accelerations (m/s²).
+    diverged : bool
+        True when the run was stopped because the state blew up (arrays are then truncated).
+    label : str
+        Controller, θ and record used.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    drift: np.ndarray
+    abs_acc: np.ndarray
+    diverged: bool = False
+    label: str = ""
+    theta: np.ndarray = field(default=None, repr=False)
+
+    @property
+    def peak_drift(self) -> np.ndarray:
+        """max_t |d_j(t)| for each story (m), shape (n_dof,)."""
+        return np.max(np.abs(self.drift), axis=0)
+
+    @property
+    def peak_abs_acc(self) -> np.ndarray:
+        """max_t |ẍ_aj(t)| for each floor (m/s²), shape (n_dof,)."""
+        return np.max(np.abs(self.abs_acc), axis=0)
+
+    @property
+    def peak_force(self) -> float:
+        """max_t |u(t)| (N)."""
+        return float(np.max(np.abs(self.u)))
+
+    def __repr__(self):
+        d = ", ".join(f"{v * 100:.3f}" for v in self.peak_drift)
+        a = ", ".join(f"{v:.3f}" for v in self.peak_abs_acc)
+        flag = " DIVERGED" if self.diverged else ""
+        return (f"Response({self.label}{flag}: {self.t.size} steps to t={self.t[-1]:.2f} s; "
+                f"peak drift [{d}] cm, peak abs. acc. [{a}] m/s², peak force {self.peak_force:.1f} N)")
+
+
+@lru_cache(maxsize=256)
+def _discretize_cached(A_bytes: bytes, B_bytes: bytes, E_bytes: bytes, n: int, h: float):
+    A = np.frombuffer(A_bytes).reshape(n, n)
+    B = np.frombuffer(B_bytes)
+    E = np.frombuffer(E_bytes)
+    M = np.zeros((n + 3, n + 3))
+    M[:n, :n] = A
+    M[:n, n] = B
+    M[:n, n + 1] = E
+    M[n + 1, n + 2] = 1.0  # the ramp: a(τ) = a_k + s τ, ṡ = 0
+    F = expm(M * h)
+    Phi = F[:n, :n].copy()
+    Gu = F[:n, n].copy()
+    G0 = F[:n, n + 1] - F[:n, n + 2] / h
+    G1 = F[:n, n + 2] / h
+    for arr in (Phi, Gu, G0, G1):
+        arr.setflags(write=False)
+    return Phi, Gu, G0, G1
+
+
+def discretize(A: np.ndarray, B: np.ndarray, E: np.ndarray, h: float):
+    """Exact discretisation at step h (s): ZOH on u, FOH on ẍ_g.
+
+    Returns (Φ, Γ_u, Γ_0, Γ_1) with x_{k+1} = Φ x_k + Γ_u u_k + Γ_0 a_k + Γ_1 a_{k+1},
+    shapes (n, n), (n,), (n,), (n,). Results are cached per (A, B, E, h).
+    """
+    A = np.ascontiguousarray(A, dtype=float)
+    B = np.ascontiguousarray(B, dtype=float)
+    E = np.ascontiguousarray(E, dtype=float)
+    return _discretize_cached(A.tobytes(), B.tobytes(), E.tobytes(), A.shape[0], float(h))
+
+
+@njit(cache=True)
+def _kernel(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, X, U):  # pragma: no cover - compiled
+    n = Phi.shape[0]
+    N = ag.size
+    x = x0.copy()
+    xn = np.empty(n)
+    for k in range(N):
+        for i in range(n):
+            X[k, i] = x[i]
+        s = 0.0
+        for i in range(n):
+            s += gain[i] * x[i]
+        if law == 1:
+            if s > 1.0:
+                s = 1.0
+            elif s < -1.0:
+                s = -1.0
+            u = -u_c * s
+        elif law == 2:
+            u = -u_c if s > 0.0 else (u_c if s < 0.0 else 0.0)
+        else:
+            u = 0.0
+        if u > u_max:
+            u = u_max
+        elif u < -u_max:
+            u = -u_max
+        U[k] = u
+        if k == N - 1:
+            break
+        a0 = ag[k]
+        a1 = ag[k + 1]
+        bad = False
+        for i in range(n):
+            v = Gu[i] * u + G0[i] * a0 + G1[i] * a1
+            for j in range(n):
+                v += Phi[i, j] * x[j]
+            xn[i] = v
+            if not (abs(v) < 1e6):
+                bad = True
+        if bad:
+            return k + 1
+        for i in range(n):
+            x[i] = xn[i]
+    return -1
+
+
+def _python_loop(Phi, Gu, G0, G1, ag, controller, u_max, x0, X, U):
+    x = x0.copy()
+    N = ag.size
+    for k in range(N):
+        X[k] = x
+        u = float(controller(x))
+        if not np.isfinite(u):
+            raise ValueError(f"controller returned a non-finite force {u} at step {k}")
+        U[k] = min(max(u, -u_max), u_max)
+        if k == N - 1:
+            break
+        x = Phi @ x + Gu * U[k] + G0 * ag[k] + G1 * ag[k + 1]
+        if not np.all(np.abs(x) < _DIVERGED):
+            return k + 1
+    return -1
+
+
+def _resample(motion: GroundMotion, h: float, t_end: float | None):
+    ratio = motion.dt / h
+    if abs(ratio - round(ratio)) > 1e-9 * max(ratio, 1):
+        raise ValueError(f"h must divide the record's dt={motion.dt:g} s evenly, got h={h:g} s")
+    t_end = motion.duration if t_end is None else float(t_end)
+    if not np.isfinite(t_end) or t_end <= 0:
+        raise ValueError(f"t_end must be a positive time in seconds, got {t_end}")
+    N = int(round(t_end / h)) + 1
+    t = np.arange(N) * h
+    # piecewise-linear between record samples; zero after the record ends (free decay)
+    ag = np.interp(t, motion.t, motion.ag, right=0.0)
+    return t, np.ascontiguousarray(ag)
+
+
+def controller_law(controller, u_max: float):
+    """(law, gain, u_c) of a controller for the kernel, or None for a plain callable."""
+    if controller is None:
+        return LAWS["none"], None, 0.0
+    law = getattr(controller, "law", None)
+    gain = getattr(controller, "gain", None)
+    if law in ("sat", "sign") and gain is not None:
+        return LAWS[law], np.ascontiguousarray(gain, dtype=float).reshape(-1), float(getattr(controller, "u_max", u_max))
+    if callable(controller):
+        return None
+    raise TypeError(f"controller must be None, a controller with `law` and `gain`, or a callable x -> u; got {controller!r}")
+
+
+def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None, u_max: float = 700.0,
+             h: float = 1e-3, x0=None, t_end: float | None = None, on_divergence: str = "warn") -> Response:
+    """Simulate the building under ``motion`` with a force-limited controller.
+
+    Parameters
+    ----------
+    system : AffineSystem
+        The model (28); ``theta`` picks the actual plant A(θ).
+    controller : None, controller object, or callable
+        None means no control. An object with ``law`` ("sat" or "sign"), ``gain`` (n,)
+        and optionally ``u_max`` gives u = −u_max·φ(gain·x) on the compiled kernel;
+        any callable x → u (N) runs on a Python loop.
+    motion : GroundMotion
+        Ground acceleration (m/s²), linearly interpolated between its samples.
+    theta : scalar or array_like (K,), optional
+        Actual parameter values; default nominal.
+    u_max : float
+        Actuator limit (N): the applied force is clipped to ±u_max.
+    h : float
+        Sub-step (s); must divide the record's dt. Default 1 ms.
+    x0 : array_like (n,), optional
+        Initial state (default rest).
+    t_end : float, optional
+        End time (s); past the record the ground is at rest (free decay). Default: record length.
+    on_divergence : {"warn", "raise"}
+        What to do when the state blows up: a single DivergenceWarning (the Response is
+        truncated and flagged ``diverged``), or a RuntimeError.
+
+    Returns
+    -------
+    Response
+    """
+    if not isinstance(system, AffineSystem):
+        raise TypeError(f"system must be an AffineSystem, got {type(system).__name__}")
+    if not isinstance(motion, GroundMotion):
+        raise TypeError(f"motion must be a GroundMotion, got {type(motion).__name__}")
+    u_max = float(u_max)
+    if not np.isfinite(u_max) or u_max <= 0:
+        raise ValueError(f"u_max must be a positive force in N, got {u_max}")
+    h = float(h)
+    if not np.isfinite(h) or h <= 0:
+        raise ValueError(f"h must be a positive time step in seconds, got {h}")
+    if on_divergence not in ("warn", "raise"):
+        raise ValueError(f"on_divergence must be 'warn' or 'raise', got {on_divergence!r}")
+    th = system.theta(theta)
+    n = system.n
+    x0 = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(-1)
+    if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+        raise ValueError(f"x0 must be a finite vector of length {n}, got {x0}")
+
+    t, ag = _resample(motion, h, t_end)
+    A = system.A(th)
+    Phi, Gu, G0, G1 = discretize(A, system.B, system.E, h)
+    X = np.empty((t.size, n))
+    U = np.empty(t.size)
+    spec = controller_law(controller, u_max)
+    if spec is None:
+        stop = _python_loop(Phi, Gu, G0, G1, ag, controller, u_max, x0, X, U)
+    else:
+        law, gain, u_c = spec
+        if gain is None:
+            gain = np.zeros(n)
+        if gain.shape != (n,) or not np.all(np.isfinite(gain)):
+            raise ValueError(f"controller gain must be a finite vector of length {n}, got {gain}")
+        stop = _kernel(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, X, U)
+
+    diverged = stop >= 0
+    if diverged:
+        msg = (f"state exceeded {_DIVERGED:g} at t={t[stop]:.3f} s (theta={th}); the run was stopped "
+               "and the Response truncated")
+        if on_divergence == "raise":
+            raise RuntimeError(msg)
+        warnings.warn(msg, DivergenceWarning, stacklevel=2)
+        t, X, U = t[:stop], X[:stop], U[:stop]
+
+    C, D = system.abs_acc_matrices(th)
+    abs_acc = X @ C.T + np.outer(U, D)
+    drift = X @ system.drift_matrix().T
+    name = getattr(controller, "name", None) or ("no control" if controller is None else type(controller).__name__)
+    label = f"{name}, theta={'nominal' if not th.any() else np.round(th, 3).tolist()}, {motion.name}"
+    return Response(t, X, U, drift, abs_acc, diverged, label, th)
