@@ -8,9 +8,10 @@ and the LMI machinery of Sections 2-4.
 from .building import AffineSystem, shear_building, three_story, modal_frequencies_hz, check_box
 from .ground import G, GroundMotion, el_centro, read_at2
 from .simulate import Response, simulate, DivergenceWarning
+from .controllers import FeedbackLaw
 
 __all__ = [
     "AffineSystem", "shear_building", "three_story", "modal_frequencies_hz", "check_box",
     "G", "GroundMotion", "el_centro", "read_at2",
-    "Response", "simulate", "DivergenceWarning",
+    "Response", "simulate", "DivergenceWarning", "FeedbackLaw",
 ]
