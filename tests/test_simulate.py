@@ -1,0 +1,122 @@
+"""The exact-discretisation simulator against independent integrators."""
+import warnings
+
+import numpy as np
+import pytest
+from scipy import signal
+from scipy.integrate import solve_ivp
+
+import robsat_lib as rs
+
+SYS = rs.three_story()
+
+
+@pytest.fixture(scope="module", params=["chopra", "peer"])
+def record(request):
+    return rs.el_centro(record=request.param)
+
+
+def _lsim_peaks(system, motion, h):
+    """Uncontrolled peaks from scipy.signal.lsim (linear input interpolation) on a grid of step h."""
+    n = system.n
+    C = np.vstack([system.drift_matrix(), system.abs_acc_matrices()[0]])
+    sysc = signal.StateSpace(system.A0, system.E.reshape(n, 1), C, np.zeros((C.shape[0], 1)))
+    t = np.arange(0, motion.duration + h / 2, h)
+    ag = np.interp(t, motion.t, motion.ag)
+    _, y, _ = signal.lsim(sysc, ag, t)
+    return np.max(np.abs(y[:, :3]), axis=0), np.max(np.abs(y[:, 3:]), axis=0)
+
+
+def test_uncontrolled_peaks_agree_with_lsim_within_half_a_percent(record):
+    r = rs.simulate(SYS, None, record)
+    d, a = _lsim_peaks(SYS, record, 2.5e-4)
+    np.testing.assert_allclose(r.peak_drift, d, rtol=5e-3)
+    np.testing.assert_allclose(r.peak_abs_acc, a, rtol=5e-3)
+
+
+def test_uncontrolled_response_agrees_with_runge_kutta():
+    motion = rs.el_centro(record="chopra")
+    f = lambda t, x: SYS.A0 @ x + SYS.E * np.interp(t, motion.t, motion.ag)
+    r = rs.simulate(SYS, None, motion, t_end=10.0)
+    sol = solve_ivp(f, (0, 10.0), np.zeros(6), method="DOP853", t_eval=r.t, rtol=1e-9, atol=1e-12,
+                    max_step=motion.dt / 4)
+    err = np.max(np.abs(sol.y.T[:, :3] - r.x[:, :3]))
+    assert err < 1e-4 * np.max(np.abs(r.x[:, :3]))
+
+
+def _velocity_feedback(g=50.0):
+    return rs.FeedbackLaw(np.array([0, 0, 0, g, 0, 0.0]), 700.0, "sat", "clipped velocity feedback")
+
+
+def test_halving_the_step_changes_controlled_peaks_by_less_than_half_a_percent(record):
+    law = _velocity_feedback()
+    r1 = rs.simulate(SYS, law, record, h=1e-3)
+    r2 = rs.simulate(SYS, law, record, h=5e-4)
+    assert r1.peak_force == pytest.approx(700.0)  # the test really exercises saturation
+    np.testing.assert_allclose(r2.peak_drift, r1.peak_drift, rtol=5e-3)
+    np.testing.assert_allclose(r2.peak_abs_acc, r1.peak_abs_acc, rtol=5e-3)
+
+
+def test_force_never_exceeds_u_max_even_when_the_controller_asks_for_more():
+    motion = rs.el_centro()
+    greedy = lambda x: -1e7 * x[3]
+    r = rs.simulate(SYS, greedy, motion, u_max=300.0, t_end=5.0)
+    assert np.max(np.abs(r.u)) <= 300.0
+    assert np.sum(np.abs(r.u) == 300.0) > 100
+    r2 = rs.simulate(SYS, rs.FeedbackLaw(np.full(6, 1e4), 700.0, "sign"), motion, u_max=200.0, t_end=5.0)
+    assert np.max(np.abs(r2.u)) == pytest.approx(200.0)
+
+
+def test_compiled_kernel_and_python_callable_agree():
+    motion = rs.el_centro()
+    law = _velocity_feedback()
+    fast = rs.simulate(SYS, law, motion, t_end=8.0)
+    slow = rs.simulate(SYS, lambda x: float(law.force(x)), motion, t_end=8.0)
+    np.testing.assert_allclose(fast.x, slow.x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(fast.u, slow.u, rtol=1e-9, atol=1e-9)
+
+
+def test_control_reduces_drift_and_acceleration_relations_hold():
+    motion = rs.el_centro()
+    free = rs.simulate(SYS, None, motion)
+    ctl = rs.simulate(SYS, _velocity_feedback(), motion)
+    assert np.all(ctl.peak_drift < free.peak_drift)
+    # absolute acceleration of floor 1 is the force balance on its mass
+    k, c, m = 980e3, 1407.0, 1000.0
+    x, v = ctl.x[:, :3], ctl.x[:, 3:]
+    f1 = -k * x[:, 0] + k * (x[:, 1] - x[:, 0]) - c * v[:, 0] + c * (v[:, 1] - v[:, 0]) + ctl.u
+    np.testing.assert_allclose(ctl.abs_acc[:, 0], f1 / m, atol=1e-9)
+
+
+def test_free_decay_after_the_record():
+    motion = rs.el_centro()
+    r = rs.simulate(SYS, None, motion, t_end=motion.duration + 20.0)
+    tail = np.abs(r.drift[r.t > motion.duration + 15.0]).max()
+    assert tail < 0.05 * r.peak_drift.max()
+
+
+def test_a_diverging_run_is_flagged_once_not_a_wall_of_overflows():
+    motion = rs.el_centro()
+    unstable = [0, 0, 0, -3.0, -3.0, -3.0]  # negative damping: every c(1+θ) < 0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        r = rs.simulate(SYS, None, motion, theta=unstable, t_end=100.0)
+    assert r.diverged and r.t[-1] < 100.0
+    kinds = [w.category for w in caught]
+    assert kinds == [rs.DivergenceWarning]
+    with pytest.raises(RuntimeError, match="exceeded"):
+        rs.simulate(SYS, None, motion, theta=unstable, t_end=100.0, on_divergence="raise")
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    (dict(h=3e-3), "h must divide"), (dict(h=-1.0), "h"), (dict(u_max=0.0), "u_max"),
+    (dict(theta=[0.1, 0.2]), "theta"), (dict(x0=[1.0]), "x0"), (dict(t_end=-1.0), "t_end"),
+])
+def test_bad_simulation_inputs_raise_named_errors(kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        rs.simulate(SYS, None, rs.el_centro(), **kwargs)
+
+
+def test_wrong_controller_type_is_refused():
+    with pytest.raises(TypeError, match="controller"):
+        rs.simulate(SYS, "lqr", rs.el_centro())
