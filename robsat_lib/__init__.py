@@ -15,3 +15,8 @@ __all__ = [
     "G", "GroundMotion", "el_centro", "read_at2",
     "Response", "simulate", "DivergenceWarning", "FeedbackLaw",
 ]
+
+from .controllers import (ControllerDesign, energy_weight, LQR, BangBang, MBBC, SSMC,  # noqa: E402
+                          sliding_surface, comparison_controllers)
+__all__ += ["ControllerDesign", "energy_weight", "LQR", "BangBang", "MBBC", "SSMC",
+            "sliding_surface", "comparison_controllers"]

@@ -44,7 +44,7 @@ import numpy as np
 from scipy.linalg import null_space, solve_continuous_are, solve_continuous_lyapunov
 
 __all__ = ["FeedbackLaw", "ControllerDesign", "energy_weight", "LQR", "BangBang", "MBBC", "SSMC",
-           "comparison_controllers"]
+           "sliding_surface", "comparison_controllers"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,12 +207,20 @@ def _uncontrolled_peak(system, w, motion, theta, h) -> float:
     return peak
 
 
-def _boundary(system, w, boundary_layer, boundary_fraction, motion, theta, h):
+def _check_boundary(boundary_layer, boundary_fraction):
+    """Validate the boundary-layer arguments up front (before any tuning is spent)."""
     if boundary_layer is not None:
-        return _check_positive("boundary_layer", boundary_layer), f"eps={float(boundary_layer):.4g} given"
+        return _check_positive("boundary_layer", boundary_layer), None
     beta = _check_positive("boundary_fraction", boundary_fraction)
     if beta > 1:
         raise ValueError(f"boundary_fraction must be in (0, 1], got {boundary_fraction!r}")
+    return None, beta
+
+
+def _boundary(system, w, eps, beta, motion, theta, h):
+    """ε given, or β·max|w·x| along the uncontrolled design response; with the rule as text."""
+    if eps is not None:
+        return eps, f"eps={eps:.4g} given"
     eps = beta * _uncontrolled_peak(system, w, motion, theta, h)
     return eps, f"eps = {beta:g} x max|sigma| uncontrolled on {motion.name}"
 
@@ -412,6 +420,7 @@ def MBBC(system, u_max: float = 700.0, Q=None, r: float | None = None, boundary_
     Table 3 of Lim, Park & Moon ("MBBC"); Wu & Soong (1996).
     """
     u_max, A, Q, th, motion = _setup(system, u_max, Q, theta, motion)
+    eps, beta = _check_boundary(boundary_layer, boundary_fraction)
     if r is None:
         r, _ = _tune_r(system, A, Q, u_max, motion, th, h)
         r_rule = "LQR r tuned to u_max"
@@ -420,7 +429,7 @@ def MBBC(system, u_max: float = 700.0, Q=None, r: float | None = None, boundary_
         r_rule = f"r={r:.4g} given"
     P = _riccati(A, system.B, Q, r)
     w = system.B @ P
-    eps, eps_rule = _boundary(system, w, boundary_layer, boundary_fraction, motion, th, h)
+    eps, eps_rule = _boundary(system, w, eps, beta, motion, th, h)
     return ControllerDesign(w / eps, u_max, "sat", "MBBC", P=P, Q=Q, r=r, switching=w, boundary_layer=eps,
                             design_record=motion.name, rule=f"{r_rule}; {eps_rule}")
 
@@ -492,8 +501,9 @@ def SSMC(system, u_max: float = 700.0, Q=None, boundary_fraction: float = 0.1,
     Tables 3-4 of Lim, Park & Moon ("SSMC"); Yang et al. (1995-96); Utkin & Young (1978).
     """
     u_max, A, Q, th, motion = _setup(system, u_max, Q, theta, motion)
+    eps, beta = _check_boundary(boundary_layer, boundary_fraction)
     S, P1, _ = sliding_surface(system, Q, th)
-    eps, eps_rule = _boundary(system, S, boundary_layer, boundary_fraction, motion, th, h)
+    eps, eps_rule = _boundary(system, S, eps, beta, motion, th, h)
     return ControllerDesign(S / eps, u_max, "sat", "SSMC", P=P1, Q=Q, switching=S, boundary_layer=eps,
                             design_record=motion.name, rule=f"surface by LQR on the regular form; {eps_rule}")
 
@@ -515,5 +525,3 @@ def comparison_controllers(system, u_max: float = 700.0, motion=None, theta=None
         "SSMC": SSMC(system, u_max, motion=motion, theta=theta, h=h),
     }
 
-
-__all__.append("sliding_surface")
