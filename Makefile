@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: book test unit notebooks browser lab voila bench clean vendor
+.PHONY: book test unit notebooks browser lab voila bench clean vendor chromium
 
 # (Re)create the virtual environment when pyproject.toml changes.
 $(STAMP): pyproject.toml
@@ -15,10 +15,13 @@ $(STAMP): pyproject.toml
 
 # JavaScript the offline book needs, from npm into _static/ (never a CDN).
 vendor: _static/.vendored
-_static/.vendored: package.json scripts/vendor_js.sh
+_static/.vendored: package.json package-lock.json scripts/vendor_js.sh
 	bash scripts/vendor_js.sh
 	touch $@
 
+# A clean build every time: Sphinx re-reads only changed pages, so an incremental
+# build would hide the warnings (-W) of the others, and cached notebook outputs
+# would not notice a change in robsat_lib.
 book: $(STAMP) vendor
 	rm -rf _build
 	$(VENV)/bin/jupyter-book build . -W -n --keep-going
@@ -29,7 +32,12 @@ unit: $(STAMP)
 notebooks: $(STAMP)
 	$(PY) -m pytest -q -n 2 --dist loadscope --nbval-lax --nbval-current-env book/
 
-browser: $(STAMP)
+# The browser test drives Debian's chromium through Playwright (which cannot
+# download its own browsers here); it needs the built book.
+chromium:
+	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
+
+browser: $(STAMP) chromium book
 	$(PY) -m pytest -q tests/test_browser.py
 
 test: $(STAMP)

@@ -1,0 +1,19 @@
+# Table of contents (https://jupyterbook.org/en/stable/structure/toc.html).
+# Chapters follow the paper's order: model, stability notions, relaxation,
+# bang-bang laws, Theorem 1, the numerical example, then the interactive lab.
+format: jb-book
+root: book/intro
+parts:
+  - caption: The paper, step by step
+    numbered: true
+    chapters:
+      - file: book/building
+      - file: book/stability
+      - file: book/relaxation
+      - file: book/bangbang
+      - file: book/theorem1
+      - file: book/example
+      - file: book/lab
+  - caption: Back matter
+    chapters:
+      - file: book/references
