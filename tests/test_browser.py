@@ -1,0 +1,250 @@
+"""The built book renders offline in a real browser.
+
+Serves ``_build/html`` on 127.0.0.1, opens every page of ``_toc.yml`` in Debian's
+chromium (driven by Playwright, which cannot download its own browsers here) and
+aborts every request to any other host.  For each page it checks that
+
+- the page has its title and no docutils error boxes;
+- MathJax typeset every equation (one ``mjx-container`` per math element, no ``mjx-merror``);
+- every image loaded, every plotly figure drew its SVG and every saved widget was rendered;
+- no cell output is an error or a traceback, and no script raised;
+- nothing outside 127.0.0.1 was requested and no local file was missing.
+
+A full-page screenshot of each page goes to ``_build/screenshots/``.
+
+Run with ``make browser`` (builds the book and installs chromium first).  Without a built
+book or a chromium the module is skipped.  ``ROBSAT_BOOK_HTML`` points it at another build
+and ``ROBSAT_CHROMIUM`` at another browser binary.
+"""
+
+from __future__ import annotations
+
+import functools
+import http.server
+import os
+import re
+import shutil
+import tempfile
+import threading
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+HTML = Path(os.environ.get("ROBSAT_BOOK_HTML", ROOT / "_build" / "html")).resolve()
+SOURCE = HTML.parent.parent  # the book's source: <source>/_build/html
+SCREENSHOTS = HTML.parent / "screenshots"
+CHROMIUM = os.environ.get("ROBSAT_CHROMIUM") or shutil.which("chromium")
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+LOOPBACK = {"127.0.0.1", "localhost"}
+
+if not (HTML / "index.html").exists():
+    pytest.skip(f"no built book at {HTML}: run `make book` (or `make browser`)", allow_module_level=True)
+if not CHROMIUM:
+    pytest.skip("chromium is not installed: `apt-get install -y chromium` (or `make browser`)",
+                allow_module_level=True)
+sync_api = pytest.importorskip("playwright.sync_api")
+
+
+def toc_pages(toc: Path = SOURCE / "_toc.yml") -> list[str]:
+    """Document names of ``_toc.yml`` in reading order (``book/intro``, ...)."""
+    def walk(node):
+        if isinstance(node, dict):
+            for key in ("root", "file"):
+                if key in node:
+                    yield str(node[key]).rsplit(".", 1)[0] if str(node[key]).endswith((".md", ".ipynb")) else str(node[key])
+            for key in ("parts", "chapters", "sections"):
+                for child in node.get(key, []):
+                    yield from walk(child)
+    return list(walk(yaml.safe_load(toc.read_text())))
+
+
+PAGES = toc_pages()
+# Pages whose figures have a plotly slider, found in the built HTML (sliders are in the layout JSON).
+SLIDER_PAGES = [p for p in PAGES
+                if re.search(r'"sliders":\s*\[\s*\{', (HTML / f"{p}.html").read_text(errors="replace"))]
+
+
+# --------------------------------------------------------------------------- fixtures
+
+@pytest.fixture(scope="module")
+def server():
+    handler = functools.partial(_QuietHandler, directory=str(HTML))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)  # port 0: a free port
+    thread = threading.Thread(target=httpd.serve_forever, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+    httpd.server_close()
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture(scope="module")
+def browser_context():
+    profile = tempfile.mkdtemp(prefix="robsat-chromium-")  # a fresh user-data-dir
+    pw = sync_api.sync_playwright().start()
+    try:
+        context = pw.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
+            viewport={"width": 1280, "height": 900},
+        )
+        yield context
+        context.close()
+    finally:
+        pw.stop()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+class PageVisit:
+    """A page opened with every non-loopback request blocked and recorded."""
+
+    def __init__(self, context, url: str):
+        self.blocked: list[str] = []
+        self.missing: list[str] = []
+        self.js_errors: list[str] = []
+        self.page = context.new_page()
+        self.page.route("**/*", self._route)
+        self.page.on("pageerror", lambda exc: self.js_errors.append(str(exc)))
+        self.page.on("response", lambda r: r.status >= 400 and self.missing.append(f"{r.status} {r.url}"))
+        self.page.goto(url, wait_until="load")
+        self.page.wait_for_load_state("networkidle")
+
+    def _route(self, route):
+        url = route.request.url
+        parts = urlsplit(url)
+        if parts.scheme in ("data", "blob", "about") or parts.hostname in LOOPBACK:
+            route.continue_()
+        else:
+            self.blocked.append(url)
+            route.abort()
+
+    def count(self, selector: str) -> int:
+        return self.page.locator(selector).count()
+
+
+@pytest.fixture(scope="module")
+def visits(server, browser_context):
+    """Each toc page, opened once and shared by the checks below."""
+    opened: dict[str, PageVisit] = {}
+
+    def visit(name: str) -> PageVisit:
+        if name not in opened:
+            opened[name] = v = PageVisit(browser_context, f"{server}/{name}.html")
+            _wait_for_mathjax(v.page)
+        return opened[name]
+
+    yield visit
+    for v in opened.values():
+        v.page.close()
+
+
+def _wait_for_mathjax(page) -> None:
+    # MathJax is loaded (deferred) only on pages with math; wait for its first typeset pass.
+    page.evaluate("""() => (window.MathJax && MathJax.startup && MathJax.startup.promise)
+                           ? MathJax.startup.promise.then(() => true) : null""")
+
+
+# --------------------------------------------------------------------------- checks
+
+@pytest.mark.parametrize("name", PAGES)
+def test_page_renders_offline(visits, name):
+    v = visits(name)
+    page = v.page
+    problems: list[str] = []
+
+    # Rendered, with a title, without docutils error boxes.
+    h1 = page.locator("main h1, article h1").first
+    if not page.title().strip() or h1.count() == 0 or not h1.inner_text().strip():
+        problems.append("no title / h1")
+    if v.count(".system-message") or v.count("div.error"):
+        problems.append("docutils error box on the page")
+
+    # MathJax typeset every equation.
+    n_math = v.count("span.math, div.math")
+    n_mjx = v.count("mjx-container")
+    if n_math and n_mjx < n_math:
+        problems.append(f"MathJax typeset {n_mjx} of {n_math} math elements")
+    if v.count("mjx-merror"):
+        problems.append(f"{v.count('mjx-merror')} MathJax errors (mjx-merror)")
+
+    # Figures: images loaded, plotly figures drawn, widgets rendered.
+    broken = page.evaluate("""() => Array.from(document.querySelectorAll('main img'))
+                                   .filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.src)""")
+    problems += [f"image did not load: {src}" for src in broken]
+    n_plotly = v.count(".plotly-graph-div")
+    if n_plotly:
+        try:
+            page.wait_for_function(f"document.querySelectorAll('.plotly-graph-div .main-svg').length >= {n_plotly}",
+                                   timeout=15_000)
+        except sync_api.TimeoutError:
+            problems.append(f"only {v.count('.plotly-graph-div .main-svg')} of {n_plotly} plotly figures drew")
+    n_views = v.count('script[type="application/vnd.jupyter.widget-view+json"]')
+    if n_views:
+        try:
+            page.wait_for_function(f"document.querySelectorAll('.jupyter-widgets').length >= {n_views}",
+                                   timeout=15_000)
+        except sync_api.TimeoutError:
+            problems.append(f"{n_views} saved widget views but only {v.count('.jupyter-widgets')} rendered")
+
+    # No error outputs (myst-nb renders them as `.output.traceback`) and no script errors.
+    if v.count(".cell_output .traceback, .cell_output .output.error"):
+        problems.append("an output cell holds an error/traceback")
+    outputs = " ".join(page.locator(".cell_output").all_inner_texts())
+    if "Traceback (most recent call last)" in outputs:
+        problems.append("'Traceback' text in an output cell")
+    problems += [f"JavaScript error: {e}" for e in v.js_errors]
+
+    # Nothing needed from the network, nothing missing locally.
+    problems += [f"blocked non-loopback request: {u}" for u in v.blocked]
+    problems += [f"missing local file: {m}" for m in v.missing]
+
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(SCREENSHOTS / f"{name.replace('/', '__')}.png"), full_page=True)
+    assert not problems, f"{name}:\n  " + "\n  ".join(problems)
+
+
+def move_first_plotly_slider(page) -> tuple[str, str]:
+    """Drag the first plotly slider on the page to its last step, like a reader would.
+
+    Returns a signature of the figure's trace data (visibility and the first values of x, y)
+    before and after, so the caller can assert that moving the slider changed the figure.
+    """
+    signature = """() => {
+        const gd = Array.from(document.querySelectorAll('.plotly-graph-div'))
+                        .find(g => g.layout && g.layout.sliders && g.layout.sliders.length);
+        return JSON.stringify(gd.data.map(t => [t.visible,
+            t.x ? Array.from(t.x).slice(0, 20) : null, t.y ? Array.from(t.y).slice(0, 20) : null]));
+    }"""
+    page.wait_for_function("""() => Array.from(document.querySelectorAll('.plotly-graph-div'))
+        .some(g => g.layout && g.layout.sliders && g.layout.sliders.length && g.querySelector('.slider-rail-touch-rect'))""",
+        timeout=15_000)
+    before = page.evaluate(signature)
+    figure = page.locator(".plotly-graph-div:has(.slider-rail-touch-rect)").first
+    figure.scroll_into_view_if_needed()
+    rail = figure.locator(".slider-rail-touch-rect").first.bounding_box()
+    grip = figure.locator(".slider-grip-rect").first.bounding_box()
+    page.mouse.move(grip["x"] + grip["width"] / 2, grip["y"] + grip["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(rail["x"] + rail["width"] - 2, rail["y"] + rail["height"] / 2, steps=10)
+    page.mouse.up()
+    try:
+        page.wait_for_function(f"() => ({signature})() !== {before!r}", timeout=5_000)
+    except sync_api.TimeoutError:
+        pass  # the caller's assertion reports it
+    return before, page.evaluate(signature)
+
+
+@pytest.mark.parametrize("name", SLIDER_PAGES or [pytest.param(None, marks=pytest.mark.skip(
+    reason="no page of the book has a plotly slider yet"))])
+def test_plotly_slider_changes_the_figure(visits, name):
+    before, after = move_first_plotly_slider(visits(name).page)
+    assert after != before, f"{name}: moving the first plotly slider did not change the trace data"
