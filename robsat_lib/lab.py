@@ -550,7 +550,11 @@ class Lab:
         """(Design, from_cache) for the design inputs; solves Theorem 1 only on a cache miss."""
         def solve():
             self.n_solves += 1
-            return self.designer(self.system, theta_e, Ma, normalization)
+            try:
+                return self.designer(self.system, theta_e, Ma, normalization)
+            except Exception as exc:  # a message in the lab, never a traceback
+                return Design("inconclusive", theta_e, tuple(Ma), normalization,
+                              message=f"the designer raised {type(exc).__name__}: {exc}")
         return self._designs.get_or((theta_e, tuple(Ma), normalization), solve)
 
     def get_run(self, kind, theta, record, law=None) -> Run:
@@ -653,10 +657,11 @@ def _quantize(y):
 def twin_grid(theta_e_values=(0.0, 0.2, 0.4, 0.6, 0.8), mu_a_values=(1e1, 1e3, 1e4, 1e5, 5e5),
               theta_cases=(("nominal", 0.0), ("θ = +0.4", 0.4), ("θ = −0.4", -0.4)),
               ma_shape="paper", normalization="radius", record="chopra", u_max=700.0, pga_g=0.112,
-              h=1e-3, progress=True) -> dict:
+              h=1e-3, progress=True, designer=None) -> dict:
     """Designs and responses over θ_e × μ_a × θ cases for the kernel-free twin (cached on disk).
 
-    Each design uses δ = δ_max. Traces are downsampled to ``PLOT_STEP`` and quantised to int16.
+    Each design uses δ = δ_max. Traces are downsampled to ``PLOT_STEP`` (quantised to int16 only
+    when packed by :func:`twin_html`). ``designer`` replaces the default Theorem 1 solver (tests).
 
     Returns
     -------
@@ -678,7 +683,7 @@ def twin_grid(theta_e_values=(0.0, 0.2, 0.4, 0.6, 0.8), mu_a_values=(1e1, 1e3, 1
         drow, prow = [], []
         for mu in mu_a_values:
             Ma = tuple(float(f"{mu * d:.6g}") for d in shape)
-            d = _default_designer(system, float(te), Ma, normalization)
+            d = (designer or _default_designer)(system, float(te), Ma, normalization)
             drow.append({"status": d.status, "delta_max": float(d.delta_max), "message": d.message,
                          "gain": float(np.linalg.norm(d.delta_max * np.asarray(d.switching))) if d.usable else float("nan")})
             prow.append([_run(system, d.law(1.0, u_max), motion, np.full(6, th), u_max, h) if d.usable else None
@@ -820,5 +825,5 @@ def twin_html(grid, plotly_src="../_static/vendor/plotly/plotly.min.js", div_id=
             "titles": [[[_summary(i, j, c, grid) for c in range(nC)] for j in range(nJ)] for i in range(nI)]}
     script = _TWIN_JS % {"id": json.dumps(div_id), "data": json.dumps(data, separators=(",", ":")),
                          "fig": fig.to_json(), "src": json.dumps(plotly_src)}
-    return (f'<div id="{div_id}" class="robsat-twin" style="width:100%;min-height:1080px"></div>'
+    return (f'<div id="{div_id}" class="robsat-twin plotly-graph-div" style="width:100%;min-height:1080px"></div>'
             f'<script type="text/javascript">{script}</script>')

@@ -1,0 +1,233 @@
+"""The interactive lab (robsat_lib.lab): widgets driven from Python, caches, messages, the twin.
+
+Theorem 1 is replaced by a counting stand-in (``FakeDesigner``) so that these tests check the
+lab's logic — what is re-solved, what is re-simulated, what is shown — in seconds; the real
+LMI engine is exercised by the chapter notebook. δ_max is checked against an independent
+bisection on the eigenvalues of (20).
+"""
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ipywidgets")
+
+from robsat_lib import lab as L  # noqa: E402
+from robsat_lib.building import three_story  # noqa: E402
+from robsat_lib.controllers import FeedbackLaw  # noqa: E402
+
+SYSTEM = L._paper_building()
+
+
+class FakeDesigner:
+    """Theorem 1 stand-in: certified up to θ_e = 0.6, infeasible beyond; counts its calls.
+
+    The switching row BᵀP0 is that of P0 = energy-like diag, so the law is a plausible
+    velocity-and-displacement feedback; δ_max shrinks as θ_e grows, like the paper's Fig. 4.
+    """
+
+    def __init__(self, limit=0.6, raise_above=None):
+        self.calls = []
+        self.limit, self.raise_above = limit, raise_above
+
+    def __call__(self, system, theta_e, Ma, normalization):
+        self.calls.append((theta_e, tuple(Ma), normalization))
+        if self.raise_above is not None and theta_e > self.raise_above:
+            raise RuntimeError("solver exploded")
+        if theta_e > self.limit:
+            return L.Design("infeasible", theta_e, tuple(Ma), normalization,
+                            message="the solver proved the LMIs infeasible")
+        P0 = np.diag([2e6, 1e6, 1e6, 1e3, 1e3, 1e3])
+        return L.Design("certified", theta_e, tuple(Ma), normalization, 400.0 / (1 + 5 * theta_e),
+                        P0 @ system.B, "fake", 0.0)
+
+
+def fixed_lqr(record):
+    return FeedbackLaw(np.array([0, 0, 0, 30.0, 0, 0]) / 700 * 1000 / 700, 700.0, "sat", "LQR")
+
+
+@pytest.fixture
+def fake():
+    return FakeDesigner()
+
+
+@pytest.fixture
+def lab(fake):
+    return L.Lab(designer=fake, lqr=fixed_lqr, normalization="min_trace")
+
+
+def table_numbers(lab):
+    return [float(v) for v in re.findall(r"<td>([-\d.]+)</td>", lab.table.value)]
+
+
+def test_lab_builds_certified_with_figure_and_three_rows(lab, fake):
+    assert len(fake.calls) == 1
+    assert "data-status='certified'" in lab.status.value
+    assert lab.figure.value.startswith("<svg") and lab.figure.value.count("<path") == 8
+    assert lab.table.value.count("<tr>") == 5   # two header rows, three controllers
+    assert not lab.shown["stale"]
+
+
+def test_moving_a_theta_slider_changes_the_peak_table_without_a_solve(lab, fake):
+    before = table_numbers(lab)
+    lab.theta[0].value = 0.3
+    after = table_numbers(lab)
+    assert after != before
+    assert len(fake.calls) == 1          # θ is the plant, not the design: no re-solve
+    assert lab.history[-1][0] == "cache"
+
+
+def test_design_change_solves_once_and_a_repeated_setting_hits_the_cache(lab, fake):
+    lab.theta_e.value = 0.2
+    assert len(fake.calls) == 2 and lab.history[-1][0] == "solve"
+    table_02 = lab.table.value
+    lab.theta_e.value = 0.4
+    sims = lab.n_sims
+    lab.theta_e.value = 0.2            # seen before: neither a solve nor a simulation
+    assert len(fake.calls) == 2 and lab.n_solves == 2
+    assert lab.n_sims == sims
+    assert lab.history[-1][0] == "cache"
+    assert lab.table.value == table_02
+
+
+def test_mu_a_and_normalization_are_design_inputs(lab, fake):
+    lab.mu_a.value = 1e3
+    assert fake.calls[-1][1] == pytest.approx(tuple(1e3 * d for d in L.MA_SHAPES["paper"]))
+    lab.normalization.value = "radius"
+    assert fake.calls[-1][2] == "radius" and len(fake.calls) == 3
+    lab.delta_fraction.value = 0.5        # δ is not a design input of the LMIs
+    assert len(fake.calls) == 3
+
+
+def test_paper_button_sets_the_papers_Ma_in_one_update(fake):
+    lab = L.Lab(designer=fake, lqr=fixed_lqr, mu_a=10.0, ma_shape="identity")
+    n = len(lab.history)
+    lab.paper_button.click()
+    assert len(lab.history) == n + 1
+    assert lab.Ma() == pytest.approx(L.PAPER_MA)
+
+
+def test_infeasible_setting_shows_a_message_and_keeps_the_last_valid_plot(lab):
+    figure, table = lab.figure.value, table_numbers(lab)
+    lab.theta_e.value = 0.8
+    assert "data-status='infeasible'" in lab.status.value
+    assert "infeasible" in lab.status.value and "last valid result" in lab.status.value
+    assert lab.shown["stale"] and "last valid result" in lab.figure.value
+    assert table_numbers(lab) == table          # same numbers, marked as stale
+    assert "last valid result" in lab.table.value
+    assert figure.count("<path") == lab.figure.value.count("<path")
+    lab.theta_e.value = 0.4                      # back to a certified box: fresh again
+    assert not lab.shown["stale"] and "last valid result" not in lab.figure.value
+
+
+def test_a_designer_that_raises_gives_an_inconclusive_message_not_a_traceback():
+    lab = L.Lab(designer=FakeDesigner(raise_above=0.5), lqr=fixed_lqr)
+    lab.theta_e.value = 0.55
+    assert "data-status='inconclusive'" in lab.status.value
+    assert "RuntimeError" in lab.status.value and lab.shown["stale"]
+
+
+def test_theorem1_design_turns_engine_exceptions_into_inconclusive(monkeypatch):
+    import robsat_lib.stability as st
+
+    def boom(*a, **k):
+        raise np.linalg.LinAlgError("singular")
+    monkeypatch.setattr(st, "aqs", boom)
+    import sys
+    monkeypatch.setitem(sys.modules, "robsat_lib.synthesis", None)   # force the stability path
+    d = L.theorem1_design(SYSTEM, 0.4, L.PAPER_MA, "min_trace")
+    assert d.status == "inconclusive" and "LinAlgError" in d.message and not d.usable
+    with pytest.raises(ValueError, match="inconclusive"):
+        d.law()
+
+
+def test_theta_outside_the_certified_box_is_flagged_with_what_the_simulation_shows(lab):
+    assert "robsat-outside" not in lab.status.value
+    lab.theta[4].value = 0.6                     # θ_e = 0.4
+    assert "robsat-outside" in lab.status.value
+    assert "max|θ_i| = 0.6 &gt; θ_e = 0.4" in lab.status.value or "max|θ_i| = 0.6 > θ_e = 0.4" in lab.status.value
+    assert "peak drift" in lab.status.value and "free decay" in lab.status.value
+    lab.theta_e.value = 0.6                      # now the box covers it
+    assert "robsat-outside" not in lab.status.value
+
+
+def test_link_stiffness_moves_the_three_stiffness_sliders_in_one_update(lab):
+    lab.link_k.value = True
+    n = len(lab.history)
+    lab.theta[1].value = -0.3
+    assert [s.value for s in lab.theta[:3]] == [-0.3] * 3
+    assert [s.value for s in lab.theta[3:]] == [0.0] * 3
+    assert len(lab.history) == n + 1
+
+
+def test_the_proposed_law_is_eq16_with_delta_a_fraction_of_delta_max(lab):
+    d = lab.design
+    law = d.law(0.5, 700.0)
+    x = np.array([1e-3, 0, 0, 0.01, 0, 0])
+    expected = -np.clip(0.5 * d.delta_max * (np.asarray(d.switching) @ x), -700, 700)
+    assert law.force(x) == pytest.approx(expected)
+
+
+def test_delta_max_exact_matches_a_bisection_on_eq20():
+    rng = np.random.default_rng(0)
+    n, K = SYSTEM.n, SYSTEM.K
+    P = rng.normal(size=(K + 1, n, n)) * 1e2
+    P = P + np.swapaxes(P, 1, 2)
+    P[0] += 1e3 * np.eye(n)
+    Ma = np.diag(rng.uniform(1, 10, n))
+    lo, up = -0.3, 0.3
+    dmax = L.delta_max_exact(SYSTEM, P, Ma, lo, up)
+    B = SYSTEM.B
+
+    def ok(delta):  # eq. (20) at every vertex, written out directly
+        for w in SYSTEM.vertices(lo, up):
+            S = 2 * np.outer(P[0] @ B, P[0] @ B)
+            for i in range(K):
+                S += w[i] * (np.outer(P[0] @ B, P[i + 1] @ B) + np.outer(P[i + 1] @ B, P[0] @ B))
+            if np.linalg.eigvalsh(Ma + delta * S)[0] <= 0:
+                return False
+        return True
+    a, b = 0.0, 1.0                              # ok(0) holds since M_a ≻ 0
+    while ok(b):
+        a, b = b, 2 * b
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        a, b = (mid, b) if ok(mid) else (a, mid)
+    assert dmax == pytest.approx(a, rel=1e-6)
+    assert np.isfinite(dmax)
+    assert ok(dmax * (1 - 1e-6)) and not ok(dmax * (1 + 1e-6))
+
+
+def test_delta_max_is_infinite_when_eq20_holds_for_every_delta():
+    n, K = SYSTEM.n, SYSTEM.K
+    P = np.zeros((K + 1, n, n))
+    P[0] = np.eye(n)                             # S = 2 P0BBᵀP0 ⪰ 0 at every vertex
+    assert L.delta_max_exact(SYSTEM, P, np.eye(n), -0.4, 0.4) == np.inf
+
+
+def test_svg_panels_and_peak_table_render_numbers():
+    t = np.linspace(0, 10, 501)
+    svg = L.svg_panels(t, [("a", "y", [("LQR", np.sin(t))]), ("b", "z", [("robust saturation", np.cos(t))])],
+                       stale_note="old")
+    assert svg.count("<path") == 2 and "time (s)" in svg and "old" in svg
+
+
+def test_twin_html_embeds_the_grid_and_loads_plotly_locally(fake):
+    grid = L.twin_grid.uncached(theta_e_values=(0.2, 0.8), mu_a_values=(1e3, 1e5),
+                                theta_cases=(("nominal", 0.0), ("θ = +0.4", 0.4)),
+                                designer=fake, progress=False, h=2e-3)
+    assert grid["designs"][1][0]["status"] == "infeasible" and grid["prop"][1][0][0] is None
+    assert grid["designs"][0][1]["status"] == "certified" and grid["prop"][0][1][1] is not None
+    page = L.twin_html(grid, plotly_src="vendor/plotly.min.js")
+    assert '"vendor/plotly.min.js"' in page and not re.search(r"https?://", page)
+    fig = json.loads(re.search(r"var fig = (\{.*?\});\n", page, re.S).group(1))
+    assert [len(s["steps"]) for s in fig["layout"]["sliders"]] == [2, 2, 2]
+    assert all(st["method"] == "skip" for s in fig["layout"]["sliders"] for st in s["steps"])
+    assert len(fig["data"]) == 8
+    # quantisation round trip is within 1/32767 of the peak
+    q, s = L._quantize(grid["prop"][0][1][0].drift1)
+    y = grid["prop"][0][1][0].drift1
+    assert np.max(np.abs(q * s - y)) <= np.max(np.abs(y)) / 32767 + 1e-15
