@@ -377,3 +377,26 @@ def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = 0.4,
                           "drift_cm_free": rf.peak_drift * 100, "t": r.t[::10], "V": V[::10],
                           "t_record": motion.duration}
     return out
+
+
+# --- chapters 5-6 (bang-bang, Theorem 1) ---------------------------------------------------
+def _cert_dict(cert) -> dict:
+    """The picklable essentials of a stability Certificate."""
+    return {"status": cert.status, "P": cert.P, "N": cert.N, "margin": cert.margin,
+            "method": cert.method, "message": cert.message, "solve_time": cert.solve_time}
+
+
+@cached
+def aqs_lyapunov(lower: float = -0.4, upper: float = 0.4, relax=True, Ma=None,
+                 normalization: str = "min_trace") -> dict:
+    """P0 … PK of an affine Lyapunov function on the box [lower, upper]^K (building of Section 5).
+
+    Solves (13), (25)-(27) (``relax=True``, Remark 2) or (13)-(15) (``relax=False``), with
+    M_a added as in (19)/(25) when ``Ma`` is given, and returns the checked certificate's
+    essentials: ``status``, ``P`` (K+1, n, n), ``N``, ``margin``, ``method``, ``message``.
+    Used for the gain-scheduled law (12) in chapter 5 and for Theorem 1 in chapter 6.
+    """
+    from .stability import aqs
+    Ma = None if Ma is None else (np.asarray(Ma, dtype=float) if np.ndim(Ma) else float(Ma))
+    cert = aqs(three_story(), lower, upper, relax=relax, Ma=Ma, normalization=normalization)
+    return _cert_dict(cert)
