@@ -1,0 +1,703 @@
+"""Robust-stability certificates for A(θ) = A0 + Σ θ_i A_i on a parameter box.
+
+Implements Section 2 and the LMIs of Sections 3-4 of Lim, Park & Moon:
+
+* quadratic stability: one P ≻ 0 with A(ω)ᵀP + PA(ω) ≺ 0 at every vertex ω;
+* affine quadratic stability (Definition 1, eqs. (5)-(8)) through the vertex
+  conditions (13)-(14) and the multi-convexity constraints (15) — ``relax=False``;
+* the relaxation of Remark 2, eqs. (25)-(27), with N_i ⪰ 0 decision matrices
+  (``relax=True``), N_i = λ_i I with λ_i ≥ 0 decision scalars (``relax="scalar"``)
+  or N_i = λ_i I with λ_i fixed (``relax=<array of K floats>``, physical units);
+* the same LMIs with the design matrix M_a of Theorem 1, eq. (19) / (25);
+* :func:`largest_box`: the largest certified upper bound θ̄ by bisection (Table 1).
+
+Numerics (see DESIGN.md, "Numerics that matter")
+
+* **Scaling.** The state is scaled by a diagonal T (``scipy.linalg.matrix_balance``
+  of |A0| + Σ|A_i|; for the building this multiplies displacements by ≈ a natural
+  frequency) and time by 1/ω_t (ω_t the spectral radius of the balanced A0). Every LMI
+  X ≻ 0 is solved as the congruent T X T / ω_t ≻ 0, which is equivalent; P is returned
+  in physical coordinates.
+* **Strictness / normalisation.** cvxpy has no strict inequalities. Three choices:
+  ``"min_trace"`` (default): (14) is imposed as L(ω) ⪯ −I in scaled coordinates (or
+  (19) as L(ω) + (1+ε)M_a ⪯ 0), and trace(P̃0) is minimised: the smallest P, so the
+  design of Theorem 1 is well defined. ``"plain"``: the same constraints, no objective —
+  whatever feasible point the solver returns (the paper's plain feasibility solve).
+  ``"radius"``: LMI Lab ``feasp`` style — maximise a common margin t with every strict
+  LMI ⪯ −tI in *physical* coordinates, subject to ‖(P0…PK, N1…NK)‖_F ≤ R
+  (R = 1e9 as feasp's default feasibility radius). Only this last one breaks the
+  homogeneity in (P, N, M_a) and gives μ_a a trend in Tables 1-2.
+* **Positivity (13) at one point.** Once A(θ)ᵀP(θ) + P(θ)A(θ) ≺ 0 holds on the whole
+  box, P(θ) is never singular there (Pv = 0 would give vᵀ(AᵀP+PA)v = 0), so P(θ) ≻ 0 at
+  one vertex implies it on the whole (connected) box, and with A(ω) Hurwitz that one
+  vertex is implied too (Lyapunov). The solver sees one positivity LMI (like MATLAB's
+  ``pdlstab``); the checker still checks every vertex.
+* **Certified, never guessed.** A verdict "certified" is given only when
+  :func:`check_certificate` (numpy only) proves the LMIs from the returned matrices,
+  including a rigorous allowance for any small violation of the non-strict
+  constraints (15)/(26)/(27); solver trouble gives "inconclusive".
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import scipy.linalg as sla
+import cvxpy as cp
+
+from .building import AffineSystem, check_box
+
+__all__ = [
+    "Certificate", "CheckResult", "BoxSearch", "LMIProblem",
+    "quadratic_stability", "aqs", "check_certificate", "largest_box", "check_Ma",
+    "NORMALIZATIONS",
+]
+
+NORMALIZATIONS = ("min_trace", "plain", "radius")
+MARGIN_TOL = 1e-9          # smallest normalised margin we accept as a proof
+_EPS_MA = 1e-3             # (19) imposed as L + (1 + _EPS_MA) M_a ⪯ 0 in "min_trace"/"plain"
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass(frozen=True, eq=False)
+class CheckResult:
+    """Outcome of the independent numpy check of a set of LMI matrices.
+
+    Attributes
+    ----------
+    margin : float
+        min(lyapunov_margin, positivity_margin): positive means every LMI holds.
+    lyapunov_margin : float
+        −(upper bound of λ_max of A(θ)ᵀP(θ)+P(θ)A(θ)+M_a over the whole box) divided by the
+        size of its terms (scaled coordinates), including the allowance for violated
+        multi-convexity / N_i ⪰ 0.
+    positivity_margin : float
+        min over vertices of λ_min(P(ω)) / λ_max(P(ω)) (scaled coordinates).
+    convexity_violation : float
+        Largest violation of (15)/(26)/(27) (scaled units; 0 when they hold exactly).
+    """
+
+    margin: float
+    lyapunov_margin: float
+    positivity_margin: float
+    convexity_violation: float
+
+    def __repr__(self):
+        return (f"CheckResult(margin={self.margin:.3e}: lyapunov {self.lyapunov_margin:.3e}, "
+                f"positivity {self.positivity_margin:.3e}, convexity violation {self.convexity_violation:.1e})")
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate:
+    """A three-valued robust-stability verdict with the matrices that prove it.
+
+    Attributes
+    ----------
+    status : {"certified", "infeasible", "inconclusive"}
+    P : ndarray, shape (K+1, n, n) for AQS (P0 … PK), (n, n) for quadratic stability
+        Lyapunov matrices in physical coordinates (state in m, m/s), or None.
+    N : ndarray, shape (K, n, n) or None
+        Relaxation matrices N_i of (25)-(27) (physical coordinates).
+    margin : float
+        Smallest normalised eigenvalue margin over all LMIs (numpy check; NaN if unsolved).
+    solver : str
+    solve_time : float
+        Wall-clock time of the solve(s) in s, solver's own time included.
+    method : str
+        "quadratic", "aqs", "aqs-relaxed", … and the normalisation.
+    lower, upper : ndarray, shape (K,)
+        The box.
+    message : str
+        Why the status is what it is.
+    solver_time : float
+        The solver's own reported solve time (s), NaN if unavailable.
+    """
+
+    status: str
+    P: np.ndarray | None
+    margin: float
+    solver: str
+    solve_time: float
+    method: str = ""
+    lower: np.ndarray = field(default=None, repr=False)
+    upper: np.ndarray = field(default=None, repr=False)
+    N: np.ndarray | None = field(default=None, repr=False)
+    message: str = ""
+    solver_time: float = float("nan")
+    check: CheckResult | None = field(default=None, repr=False)
+    objective: float = float("nan")
+
+    @property
+    def certified(self) -> bool:
+        return self.status == "certified"
+
+    def __bool__(self):
+        return self.certified
+
+    def __repr__(self):
+        box = ""
+        if self.lower is not None:
+            lo, up = np.unique(self.lower), np.unique(self.upper)
+            box = (f" on [{lo[0]:g}, {up[0]:g}]^{len(self.lower)}" if lo.size == 1 and up.size == 1
+                   else f" on box {list(self.lower)}..{list(self.upper)}")
+        return (f"Certificate({self.status}: {self.method}{box}, margin={self.margin:.3g}, "
+                f"{self.solver}, {self.solve_time:.3f} s)")
+
+
+# ----------------------------------------------------------------------------- scaling
+@dataclass(frozen=True, eq=False)
+class _Scaling:
+    s: np.ndarray       # T = diag(s): x = T z
+    w: float            # time scale ω_t: τ = ω_t t
+    A0: np.ndarray      # T⁻¹ A0 T / ω_t
+    Ai: np.ndarray      # T⁻¹ A_i T / ω_t, (K, n, n)
+    B: np.ndarray       # T⁻¹ B  (for δ computations; no time scaling)
+
+    def to_scaled(self, X, time=True):
+        """Congruence T X T (/ω_t when ``time``) of a physical symmetric matrix (..., n, n)."""
+        Y = X * self.s[:, None] * self.s[None, :]
+        return Y / self.w if time else Y
+
+    def to_physical(self, Y, time=False):
+        """Inverse of :meth:`to_scaled`: T⁻¹ Y T⁻¹ (×ω_t when ``time``)."""
+        X = Y / self.s[:, None] / self.s[None, :]
+        return X * self.w if time else X
+
+
+@lru_cache(maxsize=32)
+def _scaling(system: AffineSystem) -> _Scaling:
+    absA = np.abs(system.A0) + np.abs(system.A_i).sum(axis=0)
+    _, (s, _perm) = sla.matrix_balance(absA, permute=False, separate=True)
+    s = np.asarray(s, dtype=float)
+    A0 = system.A0 / s[:, None] * s[None, :]
+    w = float(np.max(np.abs(np.linalg.eigvals(A0)))) or 1.0
+    Ai = system.A_i / s[None, :, None] * s[None, None, :] / w
+    return _Scaling(s=s, w=w, A0=A0 / w, Ai=Ai, B=system.B / s)
+
+
+def _sym(X):
+    return 0.5 * (X + np.swapaxes(X, -1, -2))
+
+
+# ----------------------------------------------------------------------------- input checks
+def check_Ma(Ma, n: int) -> np.ndarray:
+    """Validate the design matrix M_a of Theorem 1: symmetric positive definite (n, n).
+
+    A scalar μ means μ·I; a length-n vector means diag. μ = 0 (or None) is allowed and
+    means "no M_a" (the gain-scheduled case of Table 1).
+
+    Raises
+    ------
+    ValueError
+        Naming ``Ma`` when it has NaN, the wrong shape, is not symmetric or not positive definite.
+    """
+    if Ma is None:
+        return np.zeros((n, n))
+    M = np.asarray(Ma, dtype=float)
+    if not np.all(np.isfinite(M)):
+        raise ValueError(f"Ma contains NaN or inf: {Ma}")
+    if M.ndim == 0:
+        if M < 0:
+            raise ValueError(f"Ma must be positive definite; scalar Ma={float(M)} < 0")
+        return float(M) * np.eye(n)
+    if M.ndim == 1:
+        if M.shape != (n,):
+            raise ValueError(f"Ma as a diagonal must have length {n}, got shape {M.shape}")
+        M = np.diag(M)
+    if M.shape != (n, n):
+        raise ValueError(f"Ma must have shape ({n}, {n}), got {M.shape}")
+    if not np.allclose(M, M.T, rtol=1e-12, atol=0):
+        raise ValueError(f"Ma must be symmetric; max |Ma - Ma.T| = {np.max(np.abs(M - M.T)):.3g}")
+    if np.any(M):
+        lmin = np.linalg.eigvalsh(M).min()
+        if not lmin > 0:
+            raise ValueError(f"Ma must be positive definite; its smallest eigenvalue is {lmin:.3g}")
+    return 0.5 * (M + M.T)
+
+
+def _relax_mode(relax, K):
+    if relax is True or relax is False:
+        return ("full" if relax else "none"), None
+    if isinstance(relax, str):
+        if relax == "scalar":
+            return "scalar", None
+        raise ValueError(f"relax must be True, False, 'scalar' or K fixed λ_i, got {relax!r}")
+    lam = np.asarray(relax, dtype=float)
+    if lam.ndim == 0:
+        lam = np.full(K, float(lam))
+    if lam.shape != (K,) or not np.all(np.isfinite(lam)) or np.any(lam < 0):
+        raise ValueError(f"relax as fixed λ_i must be {K} finite non-negative numbers, got {relax!r}")
+    return "fixed", lam
+
+
+# ----------------------------------------------------------------------------- the checker
+def check_certificate(system: AffineSystem, lower, upper, P, N=None, Ma=None) -> CheckResult:
+    """Independent numpy check of (13)-(15), (19) or (25)-(27) on the box.
+
+    Parameters
+    ----------
+    system : AffineSystem
+    lower, upper : float or array_like, shape (K,)
+    P : ndarray, shape (K+1, n, n) (P0 … PK) or (n, n) (quadratic stability), physical coordinates
+    N : ndarray, shape (K, n, n), optional
+        Relaxation matrices of (25)-(27); None means multi-convexity (15).
+    Ma : ndarray (n, n), optional
+        Design matrix of (19); None means (14).
+
+    Returns
+    -------
+    CheckResult
+        ``margin > 0`` proves: P(θ) ≻ 0 at every vertex and A(θ)ᵀP(θ) + P(θ)A(θ) + M_a ≺ 0 on
+        the *whole* box. Violations of the non-strict (15)/(26)/(27) by ν_i are not ignored:
+        g(θ) − Σν_i(θ_i−θ̲_i)(θ̄_i−θ_i)I is multi-convex, so they cost Σν_i w_i²/4 (w_i the
+        box widths) and, for N_i ⪰ −η_i I, Σ η_i max(θ̲_i², θ̄_i²).
+    """
+    lo, up = check_box(lower, upper, system.K)
+    sc = _scaling(system)
+    K, n = system.K, system.n
+    P = np.asarray(P, dtype=float)
+    if P.shape == (n, n):
+        P = np.concatenate([P[None], np.zeros((K, n, n))])
+    if P.shape != (K + 1, n, n) or not np.all(np.isfinite(P)):
+        raise ValueError(f"P must be finite with shape ({K + 1}, {n}, {n}) or ({n}, {n}), got {P.shape}")
+    Pt = sc.to_scaled(_sym(P), time=False)
+    Nt = None if N is None else sc.to_scaled(_sym(np.asarray(N, dtype=float)), time=True)
+    Mt = np.zeros((n, n)) if Ma is None else sc.to_scaled(check_Ma(Ma, n), time=True)
+    V = system.vertices(lo, up)
+
+    # multi-convexity (15) / (26) and (27)
+    C = Pt[1:] @ sc.Ai
+    C = C + np.swapaxes(C, -1, -2)
+    if Nt is not None:
+        C = C + Nt
+    nu = np.maximum(0.0, -np.linalg.eigvalsh(C)[:, 0]) if K else np.zeros(0)
+    eta = np.maximum(0.0, -np.linalg.eigvalsh(Nt)[:, 0]) if Nt is not None else np.zeros(K)
+    # P(θ) itself is affine: only the part of P_i "seen" by the second derivative matters,
+    # and for quadratic stability (P_i = 0) ν = 0 exactly.
+    width = up - lo
+    allowance = float(np.sum(nu * width ** 2 / 4) + np.sum(eta * np.maximum(lo ** 2, up ** 2)))
+
+    Av = sc.A0[None] + np.tensordot(V, sc.Ai, axes=1)             # (V, n, n)
+    Qv = Pt[0][None] + np.tensordot(V, Pt[1:], axes=1)             # (V, n, n)
+    X = np.swapaxes(Av, -1, -2) @ Qv
+    L = X + np.swapaxes(X, -1, -2) + Mt[None]
+    size = 2 * np.linalg.norm(Av, 2, axis=(1, 2)) * np.linalg.norm(Qv, 2, axis=(1, 2)) + np.linalg.norm(Mt, 2)
+    if Nt is not None:
+        L = L + np.tensordot(V ** 2, Nt, axes=1)
+        size = size + (V ** 2) @ np.linalg.norm(Nt, 2, axis=(1, 2))
+    lmax = np.linalg.eigvalsh(L)[:, -1]
+    bound = float(np.max(lmax)) + allowance
+    scale = float(np.max(size)) or 1.0
+    lyap = -bound / scale
+    eq = np.linalg.eigvalsh(_sym(Qv))
+    pos = float(np.min(eq[:, 0] / np.maximum(np.abs(eq[:, -1]), 1e-300)))
+    return CheckResult(margin=min(lyap, pos), lyapunov_margin=lyap, positivity_margin=pos,
+                       convexity_violation=float(max(np.max(nu, initial=0.0), np.max(eta, initial=0.0))))
+
+
+def _unstable_vertex(system, V):
+    """Index of a vertex whose A(ω) is not Hurwitz (max Re λ ≥ −1e-12·|A|), or None."""
+    for k, w in enumerate(V):
+        A = system.A(w)
+        if np.max(np.linalg.eigvals(A).real) >= -1e-12 * max(1.0, np.linalg.norm(A, 2)):
+            return k
+    return None
+
+
+# ----------------------------------------------------------------------------- the LMI problem
+class LMIProblem:
+    """The LMIs (13)-(15) / (19) / (25)-(27) compiled once with cvxpy Parameters (DPP).
+
+    Built once per structure (system, number of vertices, relaxation, normalisation,
+    whether M_a is present) and re-solved for new box bounds and M_a with :meth:`solve`.
+    Every product in the problem is parameter × variable: per vertex ω the parameter
+    H_ω = [Ã(ω)ᵀ, ω_1Ã(ω)ᵀ, …, ω_KÃ(ω)ᵀ, ½ω_1²I, …] multiplies the stacked variables
+    Z = [P̃0; …; P̃K; Ñ1; …; ÑK], so Ã(ω)ᵀP̃(ω) + Σω_i²Ñ_i/2 = H_ω Z.
+
+    Parameters
+    ----------
+    system : AffineSystem
+    quadratic : bool
+        One P (quadratic stability) instead of P(θ) affine.
+    relax : bool, "scalar" or array of K λ_i (see module docstring)
+    normalization : {"min_trace", "plain", "radius"}
+    radius : float
+        Feasibility radius R for ``"radius"`` (physical units of P).
+    with_Ma : bool
+        Whether the LMIs carry M_a (19)/(25).
+    positivity : {"one", "all"}
+        Impose (13) at one vertex (enough, see module docstring) or at all 2^K.
+    """
+
+    def __init__(self, system: AffineSystem, quadratic=False, relax=True, normalization="min_trace",
+                 radius=1e9, with_Ma=False, positivity="one"):
+        if normalization not in NORMALIZATIONS:
+            raise ValueError(f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}")
+        if positivity not in ("one", "all"):
+            raise ValueError(f"positivity must be 'one' or 'all', got {positivity!r}")
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"radius must be a positive number, got {radius}")
+        self.system, self.quadratic, self.normalization = system, bool(quadratic), normalization
+        self.radius, self.with_Ma, self.positivity = float(radius), bool(with_Ma), positivity
+        K, n = system.K, system.n
+        self.relax_mode, self.lam = ("none", None) if quadratic else _relax_mode(relax, K)
+        self.sc = sc = _scaling(system)
+        nP = 1 if quadratic else K + 1
+        nN = K if self.relax_mode == "full" else 0
+        nV = 2 ** K
+        self.nP, self.nN, self.nV = nP, nN, nV
+        self.Pv = [cp.Variable((n, n), symmetric=True, name=f"P{j}") for j in range(nP)]
+        self.Nv = [cp.Variable((n, n), symmetric=True, name=f"N{i + 1}") for i in range(nN)]
+        self.lamv = cp.Variable(K, nonneg=True, name="lambda") if self.relax_mode == "scalar" else None
+        # per-vertex Q_ω = P(ω) keeps every product parameter × variable and the data sparse
+        self.Om = cp.Parameter((nV, K), name="omega")
+        self.Om2 = cp.Parameter((nV, K), name="omega2")
+        self.C = cp.Parameter((nV * n, n), name="C")          # constant part per vertex (M_a, fixed N)
+        I = np.eye(n)
+        radius_mode = normalization == "radius"
+        if radius_mode:
+            self.t = cp.Variable(name="t")
+            DL = np.diag(sc.s ** 2) / sc.w
+            DP = np.diag(sc.s ** 2)
+            scale = max(DL.max(), DP.max())
+            DL, DP = DL / scale, DP / scale
+            self._tscale = scale
+        cons = []
+        self.Qv = []
+        for v in range(nV):
+            if quadratic:
+                Q = self.Pv[0]
+                Lv = sc.A0.T @ Q + Q @ sc.A0
+                for i in range(K):
+                    Lv = Lv + self.Om[v, i] * (sc.Ai[i].T @ Q + Q @ sc.Ai[i])
+            else:
+                Q = cp.Variable((n, n), symmetric=True, name=f"Q{v}")
+                cons.append(Q == self.Pv[0] + sum(self.Om[v, j] * self.Pv[j + 1] for j in range(K)))
+                Lv = sc.A0.T @ Q + Q @ sc.A0
+                for i in range(K):
+                    Lv = Lv + self.Om[v, i] * (sc.Ai[i].T @ Q + Q @ sc.Ai[i])
+                if self.relax_mode == "full":
+                    Lv = Lv + sum(self.Om2[v, i] * self.Nv[i] for i in range(K))
+                elif self.relax_mode == "scalar":
+                    Lv = Lv + (self.Om2[v, :] @ self.lamv) * I
+            self.Qv.append(Q)
+            Lv = Lv + self.C[v * n:(v + 1) * n, :]
+            cons.append((-(Lv + self.t * DL) if radius_mode else -Lv) >> 0)
+        for Q in (self.Qv if positivity == "all" else self.Qv[:1]):
+            cons.append((Q - self.t * DP) >> 0 if radius_mode else Q >> 0)
+        if not quadratic:  # (15) / (26), (27)
+            tm = (self.t * DL) if (radius_mode and self.relax_mode != "none") else 0
+            for i in range(K):
+                Ci = sc.Ai[i].T @ self.Pv[i + 1] + self.Pv[i + 1] @ sc.Ai[i]
+                if self.relax_mode == "full":
+                    Ci = Ci + self.Nv[i]
+                    cons.append(self.Nv[i] - tm >> 0)
+                elif self.relax_mode == "scalar":
+                    Ci = Ci + self.lamv[i] * I
+                elif self.relax_mode == "fixed":
+                    Ci = Ci + self.lam[i] * (np.diag(sc.s ** 2) / sc.w)
+                cons.append(Ci - tm >> 0)
+        if radius_mode:
+            # ‖physical decision vector‖_F ≤ R, in units of R: P_phys/R = T⁻¹ P̂ T⁻¹
+            Wm = 1.0 / np.outer(sc.s, sc.s)
+            blocks = [cp.multiply(Wm, p) for p in self.Pv] + [cp.multiply(Wm * sc.w, q) for q in self.Nv]
+            if self.lamv is not None:
+                blocks.append(cp.reshape(self.lamv * (sc.w * np.linalg.norm(1.0 / sc.s ** 2)), (K, 1), order="F"))
+            cons.append(cp.norm(cp.vstack([cp.vec(b, order="F") for b in blocks]), 2) <= 1.0)
+            obj = cp.Maximize(self.t)
+        elif normalization == "min_trace":
+            obj = cp.Minimize(cp.trace(self.Pv[0]))
+        else:
+            obj = cp.Minimize(0)
+        self.problem = cp.Problem(obj, cons)
+        assert self.problem.is_dcp(dpp=True)
+
+    # .........................................................................
+    def _set(self, lo, up, Mt):
+        sc, n, K = self.sc, self.system.n, self.system.K
+        V = self.system.vertices(lo, up)
+        C = np.broadcast_to(Mt, (self.nV, n, n)).copy()
+        if self.relax_mode == "fixed":
+            C = C + (V ** 2 @ self.lam)[:, None, None] * (np.diag(sc.s ** 2) / sc.w)[None]
+        self.Om.value = V
+        self.Om2.value = V ** 2
+        self.C.value = C.reshape(self.nV * n, n)
+        return V
+
+    def solve(self, lower, upper, Ma=None, solver="CLARABEL", fallback="SCS", margin_tol=MARGIN_TOL,
+              **solver_opts) -> Certificate:
+        """Solve for the box [lower, upper] (and M_a) and return a checked :class:`Certificate`."""
+        system, sc, n, K = self.system, self.sc, self.system.n, self.system.K
+        lo, up = check_box(lower, upper, K)
+        M = check_Ma(Ma, n)
+        if self.with_Ma != bool(np.any(M)):
+            raise ValueError(f"this problem was built with_Ma={self.with_Ma} but Ma={Ma!r}")
+        method = ("quadratic" if self.quadratic else
+                  {"none": "aqs", "full": "aqs-relaxed", "scalar": "aqs-relaxed(λI)", "fixed": "aqs-relaxed(fixed λI)"}[self.relax_mode])
+        method += (" +Ma" if self.with_Ma else "") + f" [{self.normalization}]"
+        t0 = time.perf_counter()
+        V = system.vertices(lo, up)
+        bad = _unstable_vertex(system, V)
+        if bad is not None:
+            return Certificate("infeasible", None, float("nan"), "eigenvalue pre-check",
+                               time.perf_counter() - t0, method, lo, up,
+                               message=f"A(ω) is not Hurwitz at the vertex ω={V[bad]}: no P can exist")
+        Mt = sc.to_scaled(M, time=True)
+        if self.normalization == "radius":
+            cscale = self.radius
+            Mpar = Mt / cscale
+        else:
+            if self.with_Ma:
+                cscale = float(np.linalg.norm(Mt, 2))
+                Mpar = (1 + _EPS_MA) * Mt / cscale
+            else:
+                cscale = 1.0
+                Mpar = np.eye(n)       # (14) strict: L(ω) ⪯ −I in scaled units
+        self._set(lo, up, Mpar)
+        tried, last_msg = [], ""
+        solver_time = float("nan")
+        for name in [solver] + ([fallback] if fallback else []):
+            tried.append(name)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    opts = solver_opts if name == solver else {"time_limit_secs": 10.0, "eps_abs": 1e-9, "eps_rel": 1e-9}
+                    self.problem.solve(solver=name, **opts)
+            except cp.error.SolverError as exc:
+                last_msg = f"{name} failed: {exc}"
+                continue
+            st = self.problem.status
+            stats = self.problem.solver_stats
+            solver_time = getattr(stats, "solve_time", float("nan")) if stats else float("nan")
+            if st == cp.INFEASIBLE:
+                return Certificate("infeasible", None, float("nan"), name, time.perf_counter() - t0, method,
+                                   lo, up, message="the solver proved the LMIs infeasible",
+                                   solver_time=solver_time)
+            if st != cp.OPTIMAL:
+                last_msg = f"{name} returned status {st!r}"
+                continue
+            P = np.array([p.value for p in self.Pv]) * cscale
+            N = None
+            if self.relax_mode == "full":
+                N = np.array([q.value for q in self.Nv]) * cscale
+            elif self.relax_mode == "scalar":
+                N = np.maximum(self.lamv.value, 0)[:, None, None] * np.eye(n)[None] * cscale
+            elif self.relax_mode == "fixed":
+                N = self.lam[:, None, None] * np.diag(sc.s ** 2)[None] / sc.w
+            Pphys = sc.to_physical(P)
+            Nphys = None if N is None else sc.to_physical(N, time=True)
+            if self.quadratic:
+                Pphys = Pphys[0]
+            chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
+            elapsed = time.perf_counter() - t0
+            if self.normalization == "radius" and self.t.value is not None and self.t.value * self._tscale < 0:
+                tval = float(self.t.value) * self._tscale * self.radius
+                if chk.margin > margin_tol:   # the solver says no, the matrices say yes: trust neither
+                    return Certificate("inconclusive", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
+                                       f"best margin t={tval:.3g} < 0 but the check passed", solver_time, chk)
+                if tval < -1e-6 * self.radius * 1e-6 or chk.margin < -1e-6:
+                    return Certificate("infeasible", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
+                                       f"the largest margin within radius R={self.radius:g} is t={tval:.3g} < 0",
+                                       solver_time, chk, tval)
+                return Certificate("inconclusive", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
+                                   f"margin t={tval:.3g} too close to 0 to decide", solver_time, chk, tval)
+            if chk.margin > margin_tol:
+                return Certificate("certified", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
+                                   "the numpy check of every LMI passed", solver_time, chk,
+                                   float(self.problem.value))
+            last_msg = f"{name} returned a point whose numpy check margin is {chk.margin:.3g}"
+            break  # a solved but uncertifiable point is not solver trouble: don't retry
+        return Certificate("inconclusive", None, float("nan"), "+".join(tried), time.perf_counter() - t0, method,
+                           lo, up, message=last_msg, solver_time=solver_time)
+
+
+@lru_cache(maxsize=32)
+def _problem(system, quadratic, relax, normalization, radius, with_Ma, positivity) -> LMIProblem:
+    return LMIProblem(system, quadratic=quadratic, relax=relax, normalization=normalization, radius=radius,
+                      with_Ma=with_Ma, positivity=positivity)
+
+
+def _hashable_relax(relax):
+    if relax is True or relax is False or isinstance(relax, str):
+        return relax
+    return tuple(np.atleast_1d(np.asarray(relax, dtype=float)).tolist())
+
+
+def get_problem(system, quadratic=False, relax=True, normalization="min_trace", radius=1e9, with_Ma=False,
+                positivity="one") -> LMIProblem:
+    """The compiled :class:`LMIProblem` for this structure (cached: built once, re-solved after)."""
+    if not isinstance(system, AffineSystem):
+        raise TypeError(f"system must be an AffineSystem, got {type(system).__name__}")
+    r = _hashable_relax(relax)
+    if isinstance(r, tuple):
+        r = r if len(r) == system.K else tuple(np.full(system.K, r[0]).tolist())
+    return _problem(system, bool(quadratic), r, normalization, float(radius), bool(with_Ma), positivity)
+
+
+__all__.append("get_problem")
+
+
+# ----------------------------------------------------------------------------- public verdicts
+def quadratic_stability(system: AffineSystem, lower, upper, normalization="min_trace", radius=1e9,
+                        solver="CLARABEL", **kw) -> Certificate:
+    """Quadratic stability on the box: one P ≻ 0 with A(ω)ᵀP + PA(ω) ≺ 0 at every vertex.
+
+    Parameters
+    ----------
+    system : AffineSystem
+    lower, upper : float or array_like, shape (K,)
+        The parameter box (3).
+    normalization : {"min_trace", "plain", "radius"}
+        How strictness is imposed (module docstring).
+
+    Returns
+    -------
+    Certificate
+        ``P`` has shape (n, n), physical coordinates.
+
+    References
+    ----------
+    Section 2 (the classical test AQS improves on); vertex conditions as in (13)-(14) with P_i = 0.
+    """
+    prob = get_problem(system, quadratic=True, normalization=normalization, radius=radius)
+    return prob.solve(lower, upper, solver=solver, **kw)
+
+
+def aqs(system: AffineSystem, lower, upper, relax=True, Ma=None, normalization="min_trace", radius=1e9,
+        solver="CLARABEL", positivity="one", **kw) -> Certificate:
+    """Affine quadratic stability (Definition 1) via vertex LMIs and multi-convexity.
+
+    Parameters
+    ----------
+    system : AffineSystem
+    lower, upper : float or array_like, shape (K,)
+    relax : bool, "scalar" or array_like (K,)
+        False: exactly (13)-(15). True: (13), (25)-(27) with N_i ⪰ 0 decision matrices.
+        "scalar": N_i = λ_i I, λ_i ≥ 0 decided by the solver. Array: N_i = λ_i I fixed
+        (physical units) — Remark 2's "simple remedy".
+    Ma : array_like (n, n), scalar or None
+        Adds M_a as in (19)/(25) (Theorem 1); None for plain AQS.
+    normalization : {"min_trace", "plain", "radius"}
+    radius : float
+        Feasibility radius R (only for ``normalization="radius"``).
+
+    Returns
+    -------
+    Certificate
+        ``P`` of shape (K+1, n, n): P0 … PK in physical coordinates.
+
+    References
+    ----------
+    Eqs. (5)-(8), (13)-(15), (19), (25)-(27).
+    """
+    M = check_Ma(Ma, system.n)
+    prob = get_problem(system, quadratic=False, relax=relax, normalization=normalization, radius=radius,
+                       with_Ma=bool(np.any(M)), positivity=positivity)
+    return prob.solve(lower, upper, Ma=M if np.any(M) else None, solver=solver, **kw)
+
+
+# ----------------------------------------------------------------------------- largest box
+@dataclass(frozen=True, eq=False)
+class BoxSearch:
+    """Result of :func:`largest_box`.
+
+    Attributes
+    ----------
+    upper : float
+        Largest upper bound θ̄ certified (NaN if none was).
+    lower : float
+        The fixed lower bound θ̲.
+    certificate : Certificate
+        The certificate of the box [lower, upper].
+    steps : tuple of (float, str)
+        Every bound tried and its verdict, in order.
+    method : str
+    """
+
+    upper: float
+    lower: float
+    certificate: Certificate | None
+    steps: tuple
+    method: str = ""
+    elapsed: float = 0.0
+
+    def __repr__(self):
+        return (f"BoxSearch({self.method}: θ ∈ [{self.lower:g}, {self.upper:.4g}], {len(self.steps)} solves, "
+                f"{self.elapsed:.1f} s)")
+
+
+def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=None,
+                normalization="min_trace", radius=1e9, upper_bracket=(0.01, 1000.0), rtol=1e-2,
+                max_steps=40, progress=True, desc=None, **kw) -> BoxSearch:
+    """The largest certified upper bound θ̄ (same for every θ_i) with θ̲ fixed, by bisection.
+
+    Parameters
+    ----------
+    system : AffineSystem
+    lower : float
+        θ̲ for every parameter (Table 1: −0.99).
+    method : {"aqs", "quadratic"}
+    relax, Ma, normalization, radius
+        As in :func:`aqs` (M_a = μ_a I gives Table 1's rows).
+    upper_bracket : (float, float)
+        θ̄ is searched in this interval; the upper end is tried first. Bisection is
+        geometric on θ̄ − θ̲.
+    rtol : float
+        Stop when the bracket's relative width is below ``rtol``.
+    progress : bool
+        Show a tqdm.auto progress bar.
+
+    Returns
+    -------
+    BoxSearch
+        ``upper`` is the largest bound whose verdict was "certified"; inconclusive and
+        infeasible steps both count as "not certified".
+
+    References
+    ----------
+    Table 1 of Lim, Park & Moon.
+    """
+    from tqdm.auto import tqdm
+
+    lo_b, hi_b = map(float, upper_bracket)
+    if not (np.isfinite(lower) and lo_b > lower and hi_b > lo_b):
+        raise ValueError(f"upper_bracket={upper_bracket} must satisfy lower={lower} < lo < hi")
+    if method not in ("aqs", "quadratic"):
+        raise ValueError(f"method must be 'aqs' or 'quadratic', got {method!r}")
+    M = check_Ma(Ma, system.n)
+
+    def verdict(ub):
+        if method == "quadratic":
+            return quadratic_stability(system, lower, ub, normalization=normalization, radius=radius, **kw)
+        return aqs(system, lower, ub, relax=relax, Ma=M if np.any(M) else None, normalization=normalization,
+                   radius=radius, **kw)
+
+    t0 = time.perf_counter()
+    steps = []
+    best, best_cert = float("nan"), None
+    n_est = int(np.ceil(np.log2(np.log((hi_b - lower) / (lo_b - lower)) / np.log1p(rtol)))) + 2
+    bar = tqdm(total=n_est, desc=desc or f"largest box ({method})", disable=not progress, leave=False)
+    try:
+        c = verdict(hi_b); steps.append((hi_b, c.status)); bar.update()
+        if c.certified:
+            return BoxSearch(hi_b, float(lower), c, tuple(steps), c.method, time.perf_counter() - t0)
+        c = verdict(lo_b); steps.append((lo_b, c.status)); bar.update()
+        if not c.certified:
+            return BoxSearch(float("nan"), float(lower), None, tuple(steps), c.method, time.perf_counter() - t0)
+        best, best_cert = lo_b, c
+        a, b = lo_b, hi_b
+        for _ in range(max_steps):
+            if (b - lower) / (a - lower) - 1 < rtol:
+                break
+            mid = lower + np.sqrt((a - lower) * (b - lower))
+            c = verdict(mid); steps.append((float(mid), c.status)); bar.update()
+            if c.certified:
+                a, best, best_cert = mid, float(mid), c
+            else:
+                b = mid
+    finally:
+        bar.close()
+    return BoxSearch(best, float(lower), best_cert, tuple(steps), best_cert.method, time.perf_counter() - t0)

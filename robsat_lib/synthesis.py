@@ -1,0 +1,254 @@
+"""Theorem 1: the fixed-gain robust saturation controller (16) and its δ_max.
+
+Implements Section 4 of Lim, Park & Moon:
+
+* the LMIs (13), (15), (19) — or with Remark 2's relaxation (13), (25)-(27) — for a given
+  design matrix M_a (solved by :mod:`robsat_lib.stability`);
+* δ_max, the largest δ with (20) M_a + δ·S(ω) ≻ 0 at every vertex ω, where
+  S(ω) = 2P0BBᵀP0 + Σ ω_i (P0BBᵀP_i + P_iBBᵀP0) = P0B bᵀ + b BᵀP0, b = P(ω)B.
+  For fixed P this is a generalized eigenvalue problem: δ_max = min_ω 1/λ_max(−S(ω), M_a)
+  (∞ at a vertex where −S(ω) has no positive generalized eigenvalue). The δ sweep of
+  Remark 1 is :meth:`Theorem1Design.delta_sweep`, a cross-check only;
+* the fixed-gain law (16) u = −sat_{u_max}(δ BᵀP0 x) and the gain-scheduled law (12)
+  u = −u_max sgn(BᵀP(θ)x) as :class:`~robsat_lib.controllers.FeedbackLaw` objects;
+* :func:`delta_max_table` (Table 2: δ_max against μ_a at |θ_i| ≤ θ_e) and
+  :func:`bounds_table` (Table 1: θ̄ against μ_a with θ̲ = −0.99).
+
+The size of P is arbitrary: if P satisfies (19) so does αP (α ≥ 1), and δ_max(αP) =
+δ_max(P)/α², while the gain δ_max·BᵀP0 scales as 1/α. ``normalization="min_trace"``
+(default) takes the smallest P (trace of P̃0 minimised in the scaled coordinates), which
+gives the largest δ_max and a well-defined gain; ``"plain"`` returns whatever feasible
+point the solver finds (the paper's feasibility solve); ``"radius"`` maximises LMI Lab's
+margin t with ‖P‖ ≤ R, which pushes P to the radius.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from .building import AffineSystem, check_box
+from .controllers import FeedbackLaw
+from .stability import Certificate, aqs, check_Ma, largest_box
+
+__all__ = ["Theorem1Design", "theorem1", "delta_max", "condition20_margin", "gain_scheduled_law",
+           "delta_max_table", "bounds_table", "PAPER_MA"]
+
+PAPER_MA = np.diag([5e5, 5e5, 5e5, 5e2, 5e2, 5e2])   # Section 5's design matrix M_a
+
+
+def _S(system, P, w):
+    """S(ω) of (20), shape (n, n): P0 B bᵀ + b BᵀP0 with b = P(ω)B."""
+    P0B = P[0] @ system.B
+    b = (P[0] + np.tensordot(w, P[1:], axes=1)) @ system.B
+    return np.outer(P0B, b) + np.outer(b, P0B)
+
+
+def delta_max(system: AffineSystem, P, Ma, lower, upper) -> float:
+    """Exact δ_max: the largest δ with M_a + δ S(ω) ≻ 0 at every vertex ω (eq. 20).
+
+    Parameters
+    ----------
+    system : AffineSystem
+    P : ndarray, shape (K+1, n, n)
+        P0 … PK (physical coordinates).
+    Ma : ndarray, shape (n, n)
+        Symmetric positive definite.
+    lower, upper : float or array_like (K,)
+
+    Returns
+    -------
+    float
+        δ_max ≥ 0 (dimensionless in the paper's units; 0 when M_a = 0, ∞ if no vertex limits δ).
+        (20) holds for every 0 < δ < δ_max and fails for δ > δ_max.
+    """
+    lo, up = check_box(lower, upper, system.K)
+    M = check_Ma(Ma, system.n)
+    if not np.any(M):
+        return 0.0
+    P = np.asarray(P, dtype=float)
+    # congruence by T = diag(1/|B|-free balancing): use M's own scale to keep eigh well conditioned
+    d = 1.0 / np.sqrt(np.diag(M))
+    Ms = M * d[:, None] * d[None, :]
+    best = np.inf
+    for w in system.vertices(lo, up):
+        S = _S(system, P, w) * d[:, None] * d[None, :]
+        lam = sla.eigh(-S, Ms, eigvals_only=True)[-1]
+        if lam > 0:
+            best = min(best, 1.0 / lam)
+    return float(best)
+
+
+def condition20_margin(system: AffineSystem, P, Ma, lower, upper, delta: float) -> float:
+    """min over vertices of λ_min(M_a + δ S(ω)) relative to λ_min(M_a): > 0 iff (20) holds."""
+    lo, up = check_box(lower, upper, system.K)
+    M = check_Ma(Ma, system.n)
+    d = 1.0 / np.sqrt(np.diag(M))
+    Ms = M * d[:, None] * d[None, :]
+    ref = np.linalg.eigvalsh(Ms)[0]
+    out = np.inf
+    for w in system.vertices(lo, up):
+        S = _S(system, np.asarray(P, float), w) * d[:, None] * d[None, :]
+        out = min(out, np.linalg.eigvalsh(Ms + delta * S)[0] / ref)
+    return float(out)
+
+
+def gain_scheduled_law(system: AffineSystem, P, theta, u_max: float = 700.0) -> FeedbackLaw:
+    """The gain-scheduled robust optimal bang-bang law (12) for a known θ.
+
+    u = −u_max sgn(BᵀP(θ)x): a FeedbackLaw with law="sign" and gain BᵀP(θ) (shape (n,)).
+    """
+    P = np.asarray(P, dtype=float)
+    th = system.theta(theta)
+    g = (P[0] + np.tensordot(th, P[1:], axes=1)) @ system.B
+    return FeedbackLaw(g / np.max(np.abs(g)), u_max=u_max, law="sign", name=f"gain-scheduled (12), θ={th.round(3).tolist()}")
+
+
+@dataclass(frozen=True, eq=False)
+class Theorem1Design:
+    """A solved Theorem 1: the LMIs' certificate, P0 … PK and δ_max.
+
+    Attributes
+    ----------
+    status : {"certified", "infeasible", "inconclusive"}
+    P : ndarray, shape (K+1, n, n) or None
+        Physical coordinates.
+    delta_max : float
+        Exact largest δ of (20) for this P (NaN when not certified).
+    Ma : ndarray (n, n)
+    lower, upper : ndarray (K,)
+    normalization : str
+    certificate : Certificate
+    system : AffineSystem
+    """
+
+    status: str
+    P: np.ndarray | None
+    delta_max: float
+    Ma: np.ndarray = field(repr=False)
+    lower: np.ndarray = field(repr=False)
+    upper: np.ndarray = field(repr=False)
+    normalization: str = "min_trace"
+    certificate: Certificate | None = field(default=None, repr=False)
+    system: AffineSystem = field(default=None, repr=False)
+
+    @property
+    def solve_time(self):
+        return self.certificate.solve_time
+
+    def gain(self, delta=None) -> np.ndarray:
+        """The force gain δ BᵀP0 (N per unit state), shape (n,)."""
+        d = self.delta_max if delta is None else float(delta)
+        return d * (self.P[0] @ self.system.B)
+
+    def controller(self, delta=None, u_max: float = 700.0) -> FeedbackLaw:
+        """The fixed-gain law (16): u = −sat_{u_max}(δ BᵀP0 x) = −u_max clip(δ BᵀP0 x / u_max).
+
+        ``delta=None`` uses δ_max. Raises ValueError for δ ≤ 0 or δ > δ_max (not covered by Theorem 1).
+        """
+        if self.status != "certified":
+            raise ValueError(f"no controller: the design is {self.status}")
+        d = self.delta_max if delta is None else float(delta)
+        if not (np.isfinite(d) and d > 0):
+            raise ValueError(f"delta must be a positive finite number, got {delta}")
+        if d > self.delta_max * (1 + 1e-12):
+            raise ValueError(f"delta={d:g} exceeds delta_max={self.delta_max:g}: (20) fails")
+        return FeedbackLaw(self.gain(d) / u_max, u_max=u_max, law="sat", name=f"robust saturation (16), δ={d:.4g}")
+
+    def gain_scheduled(self, theta, u_max: float = 700.0) -> FeedbackLaw:
+        """The gain-scheduled law (12) with this design's P(θ)."""
+        return gain_scheduled_law(self.system, self.P, theta, u_max)
+
+    def condition20(self, delta) -> float:
+        """Normalised margin of (20) at δ (> 0 iff it holds at every vertex)."""
+        return condition20_margin(self.system, self.P, self.Ma, self.lower, self.upper, delta)
+
+    def delta_sweep(self, deltas) -> float:
+        """Remark 1's sweep: the largest δ in ``deltas`` for which (20) holds (NaN if none)."""
+        ok = [d for d in np.sort(np.asarray(deltas, float)) if self.condition20(d) > 0]
+        return float(ok[-1]) if ok else float("nan")
+
+    def __repr__(self):
+        c = self.certificate
+        return (f"Theorem1Design({self.status}: δ_max={self.delta_max:.4g} [{self.normalization}], "
+                f"margin={c.margin:.3g}, {c.solver}, {c.solve_time:.3f} s)")
+
+
+def theorem1(system: AffineSystem, lower, upper, Ma, relax=True, normalization="min_trace", radius=1e9,
+             solver="CLARABEL", **kw) -> Theorem1Design:
+    """Solve Theorem 1's LMIs for M_a and return the design with the exact δ_max.
+
+    Parameters
+    ----------
+    system : AffineSystem
+    lower, upper : float or array_like, shape (K,)
+        The parameter box (3).
+    Ma : array_like, shape (n, n) (or (n,) diagonal, or scalar μ_a for μ_a I)
+        Symmetric positive definite design matrix of (19).
+    relax : bool, "scalar" or array (K,)
+        False: (13), (15), (19). True (default): Remark 2, (13), (25)-(27).
+    normalization : {"min_trace", "plain", "radius"}
+        Which feasible P to take (module docstring); δ_max depends on it.
+
+    Returns
+    -------
+    Theorem1Design
+
+    Raises
+    ------
+    ValueError
+        For a bad box or an M_a that is not symmetric positive definite (naming ``Ma``).
+
+    References
+    ----------
+    Theorem 1, eqs. (16), (19), (20); Remark 2, eqs. (25)-(27).
+    """
+    M = check_Ma(Ma, system.n)
+    if not np.any(M):
+        raise ValueError("Ma must be positive definite for Theorem 1, got the zero matrix")
+    lo, up = check_box(lower, upper, system.K)
+    cert = aqs(system, lo, up, relax=relax, Ma=M, normalization=normalization, radius=radius, solver=solver, **kw)
+    if cert.status == "certified":
+        dm = delta_max(system, cert.P, M, lo, up)
+    else:
+        dm = float("nan")
+    return Theorem1Design(cert.status, cert.P, dm, M, lo, up, normalization, cert, system)
+
+
+def delta_max_table(system: AffineSystem, mus=(50, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e=0.4,
+                    normalization="radius", radius=1e9, relax=True, progress=True):
+    """Table 2: δ_max against μ_a (M_a = μ_a I) on |θ_i| ≤ θ_e.
+
+    Returns
+    -------
+    list of (μ_a, status, δ_max)
+        μ_a = 0 gives δ_max = 0 by definition (M_a = 0 admits no δ > 0).
+    """
+    from tqdm.auto import tqdm
+    rows = []
+    for mu in tqdm(list(mus), desc="Table 2", disable=not progress, leave=False):
+        if mu == 0:
+            rows.append((0.0, "certified" if aqs(system, -theta_e, theta_e, relax=relax).certified else "not", 0.0))
+            continue
+        d = theorem1(system, -theta_e, theta_e, float(mu), relax=relax, normalization=normalization, radius=radius)
+        rows.append((float(mu), d.status, d.delta_max))
+    return rows
+
+
+def bounds_table(system: AffineSystem, mus=(0, 10, 50, 100, 500), lower=-0.99, normalization="radius",
+                 radius=1e9, relax=True, upper_bracket=(0.5, 1000.0), rtol=2e-2, progress=True):
+    """Table 1: the largest certified θ̄ (θ̲ fixed) against μ_a with M_a = μ_a I.
+
+    Returns
+    -------
+    list of (μ_a, BoxSearch)
+    """
+    rows = []
+    for mu in mus:
+        r = largest_box(system, lower=lower, method="aqs", relax=relax, Ma=float(mu) if mu else None,
+                        normalization=normalization, radius=radius, upper_bracket=upper_bracket, rtol=rtol,
+                        progress=progress, desc=f"Table 1, μ_a={mu:g}")
+        rows.append((float(mu), r))
+    return rows
