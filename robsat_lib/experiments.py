@@ -151,6 +151,131 @@ def aqs_lyapunov(lower: float = -0.4, upper: float = 0.4, relax=True, Ma=None,
     return _cert_dict(cert)
 
 
+def theorem1_S(P, B, omega) -> np.ndarray:
+    """S(ω) = 2P0BBᵀP0 + Σ ω_i (P0BBᵀP_i + P_iBBᵀP0), the matrix multiplying δ in (18) and (20)."""
+    P = np.asarray(P, dtype=float)
+    b0 = P[0] @ B
+    c = np.tensordot(np.asarray(omega, dtype=float), P[1:], axes=1) @ B
+    return 2 * np.outer(b0, b0) + np.outer(b0, c) + np.outer(c, b0)
+
+
+def delta_max_exact(P, Ma, B, vertices) -> float:
+    """The largest δ with M_a + δ S(ω) ≻ 0 at every vertex ω (eq. (20)), by a generalized eigenvalue.
+
+    With M_a = LLᵀ ≻ 0, M_a + δS ≻ 0 ⟺ I + δ L⁻¹SL⁻ᵀ ≻ 0 ⟺ δ < −1/λ_min(L⁻¹SL⁻ᵀ) when
+    λ_min < 0 (no limit otherwise). δ_max is the smallest such bound over the vertices
+    (inf if S(ω) ⪰ 0 at all of them). M_a = 0 gives 0 as soon as one S(ω) is indefinite.
+    """
+    Ma = np.asarray(Ma, dtype=float)
+    tol = 1e-12  # eigenvalues above −tol·(largest |eigenvalue|) count as ≥ 0 (rounding of a PSD S)
+    if not np.any(Ma):
+        for w in vertices:
+            ev = np.linalg.eigvalsh(theorem1_S(P, B, w))
+            if ev[0] < -tol * np.abs(ev).max():
+                return 0.0
+        return float("inf")
+    Linv = np.linalg.inv(np.linalg.cholesky(Ma))
+    dmax = float("inf")
+    for w in vertices:
+        ev = np.linalg.eigvalsh(Linv @ theorem1_S(P, B, w) @ Linv.T)
+        if ev[0] < -tol * np.abs(ev).max():
+            dmax = min(dmax, -1.0 / ev[0])
+    return dmax
+
+
+def delta_max_sweep(P, Ma, B, vertices, deltas) -> float:
+    """Remark 1: the largest δ of the grid ``deltas`` for which (20) holds at every vertex (0 if none)."""
+    Ma = np.asarray(Ma, dtype=float)
+    Ss = [theorem1_S(P, B, w) for w in vertices]
+    ok = [d for d in np.sort(np.asarray(deltas, dtype=float))
+          if all(np.linalg.eigvalsh(Ma + d * S)[0] > 0 for S in Ss)]
+    return float(ok[-1]) if ok else 0.0
+
+
+@cached
+def theorem1_design(theta_e: float = 0.4, Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), relax="scalar") -> dict:
+    """Theorem 1 on |θ_i| ≤ θ_e: P from (13), (25)-(27) with M_a (min-trace normalisation), δ_max of (20).
+
+    ``Ma``: scalar μ_a (M_a = μ_a I), a length-n diagonal, or 0 (plain AQS, the gain-scheduled case).
+    Returns ``status``, ``P`` (K+1, n, n), ``Ma`` (n, n), ``delta_max`` (exact), ``gain``
+    = δ_max·BᵀP0 (N per unit of state: the slope of the saturation function of (16)),
+    ``message``.
+    """
+    system = three_story()
+    n = system.n
+    if np.ndim(Ma) == 0:
+        M = float(Ma) * np.eye(n)
+    else:
+        M = np.diag(np.asarray(Ma, dtype=float))
+    cert = aqs_lyapunov(-theta_e, theta_e, relax=relax, Ma=None if not np.any(M) else tuple(np.diag(M)) if np.allclose(M, np.diag(np.diag(M))) else M)
+    out = {"status": cert["status"], "P": cert["P"], "Ma": M, "theta_e": float(theta_e),
+           "message": cert["message"], "delta_max": float("nan"), "gain": None}
+    if cert["status"] == "certified":
+        V = system.vertices(-theta_e, theta_e)
+        d = delta_max_exact(cert["P"], M, system.B, V)
+        out["delta_max"] = d
+        out["gain"] = d * (system.B @ cert["P"][0]) if np.isfinite(d) else None
+    return out
+
+
+@cached
+def table2_delta(mu_as=(0.0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.4, relax="scalar",
+                 solve_at=(5e2, 5e4)) -> dict:
+    """Table 2: δ_max for M_a = μ_a I on |θ_i| ≤ θ_e, with our min-trace normalisation of P.
+
+    The LMIs are solved at μ_a = 0 and at ``solve_at``; the other rows follow exactly from the
+    homogeneity in (P, N, M_a) (min-trace P scales with μ_a, δ_max as 1/μ_a) — the solved
+    rows check it (``solved`` says which rows were solved).
+
+    Returns {μ_a: {"delta_max", "gain_norm" (|δ_max BᵀP0|), "P0_norm" (‖P0‖₂), "status"}};
+    μ_a = 0 uses the plain AQS P (no M_a), for which δ_max = 0.
+    """
+    out = {}
+    base = {}
+    for mu in (0.0,) + tuple(solve_at):
+        base[mu] = theorem1_design(theta_e, float(mu), relax)
+    ref = float(solve_at[0])
+    for mu in map(float, mu_as):
+        if mu in base:
+            d, a = base[mu], 1.0
+        else:  # homogeneity of (13), (19), (25)-(27): P(μ) = (μ/ref)·P(ref) for the min-trace P
+            d, a = base[ref], mu / ref
+        out[mu] = {"delta_max": d["delta_max"] / a, "status": d["status"], "solved": mu in base,
+                   "gain_norm": float(np.linalg.norm(d["gain"])) if d["gain"] is not None else 0.0,
+                   "P0_norm": a * float(np.linalg.norm(d["P"][0], 2)) if d["P"] is not None else float("nan")}
+    return out
+
+
+@cached
+def fig4_curve(theta_es=(0.1, 0.2, 0.3, 0.4), Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), relax="scalar") -> dict:
+    """Fig. 4: δ_max and the gain δ_max·BᵀP0 of (16) against the bound θ_e of the box |θ_i| ≤ θ_e.
+
+    Returns {"theta_e", "delta_max", "gain_norm", "status"} as lists.
+    """
+    rows = [theorem1_design(te, Ma, relax) for te in theta_es]
+    return {"theta_e": list(map(float, theta_es)), "delta_max": [r["delta_max"] for r in rows],
+            "gain_norm": [float(np.linalg.norm(r["gain"])) if r["gain"] is not None else float("nan") for r in rows],
+            "status": [r["status"] for r in rows]}
+
+
+@cached
+def table1_bounds(mu_as=(0.0, 10.0), lower: float = -0.99, upper_bracket=(1.0, 1000.0), rtol: float = 0.25,
+                  relax="scalar") -> dict:
+    """Table 1: the largest certified θ̄ with θ̲ = ``lower`` for M_a = μ_a I (μ_a = 0: plain AQS, law (12)).
+
+    Bisection of :func:`stability.largest_box` (geometric, relative tolerance ``rtol`` — coarse
+    on purpose, each solve of a large box takes seconds), min-trace normalisation.
+    Returns {μ_a: {"upper", "steps" [(θ̄, verdict)], "elapsed"}}.
+    """
+    from .stability import largest_box
+    out = {}
+    for mu in mu_as:
+        r = largest_box(three_story(), lower=lower, relax=relax, Ma=float(mu) if mu else None,
+                        upper_bracket=upper_bracket, rtol=rtol, progress=False)
+        out[float(mu)] = {"upper": r.upper, "steps": list(r.steps), "elapsed": r.elapsed}
+    return out
+
+
 # --- chapter 7 (numerical example) ---------------------------------------------------------
 #: The paper's design matrix of Section 5, M_a = diag(5e5, 5e5, 5e5, 5e2, 5e2, 5e2).
 EXAMPLE_MA = (5e5, 5e5, 5e5, 5e2, 5e2, 5e2)

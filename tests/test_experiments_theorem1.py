@@ -1,0 +1,89 @@
+"""Tests of the chapter 5-6 helpers in robsat_lib.experiments (δ_max of eq. (20), S(ω) of (18)).
+
+Fast: no LMI solve. P0 … PK are random symmetric matrices with a positive-definite P0; the
+reference values come from scipy's generalized symmetric eigensolver and from bisection on
+the smallest eigenvalue, not from the functions under test.
+"""
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from robsat_lib import experiments as ex
+from robsat_lib.building import three_story
+
+
+def _random_P(seed, n=6, K=6):
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(n, n))
+    P = [G @ G.T + n * np.eye(n)]
+    for _ in range(K):
+        H = rng.normal(size=(n, n))
+        P.append(0.2 * (H + H.T))
+    return np.array(P)
+
+
+@pytest.fixture
+def setup():
+    b = three_story()
+    P = _random_P(0)
+    V = b.vertices(-0.4, 0.4)
+    Ma = np.diag([5.0, 5.0, 5.0, 0.5, 0.5, 0.5])
+    B = np.random.default_rng(1).normal(size=6)
+    return P, Ma, B, V
+
+
+def test_S_is_the_delta_term_of_the_lyapunov_derivative():
+    # −βδ xᵀS(θ)x must equal 2xᵀP(θ)B u with u = −βδ BᵀP0 x (eq. (18))
+    rng = np.random.default_rng(2)
+    P, B = _random_P(3), rng.normal(size=6)
+    for _ in range(20):
+        th, x = rng.uniform(-1, 1, 6), rng.normal(size=6)
+        Pt = P[0] + np.tensordot(th, P[1:], axes=1)
+        u = -0.7 * 3.0 * (B @ P[0] @ x)
+        assert np.isclose(2 * x @ Pt @ B * u, -0.7 * 3.0 * x @ ex.theorem1_S(P, B, th) @ x, rtol=1e-10)
+
+
+def test_delta_max_exact_matches_scipy_generalized_eigenvalues(setup):
+    P, Ma, B, V = setup
+    ref = np.inf
+    for w in V:
+        lam = sla.eigh(ex.theorem1_S(P, B, w), Ma, eigvals_only=True)[0]
+        if lam < 0:
+            ref = min(ref, -1 / lam)
+    assert np.isclose(ex.delta_max_exact(P, Ma, B, V), ref, rtol=1e-10)
+
+
+def test_delta_max_exact_is_the_boundary_of_eq_20(setup):
+    P, Ma, B, V = setup
+    d = ex.delta_max_exact(P, Ma, B, V)
+    worst = lambda delta: min(np.linalg.eigvalsh(Ma + delta * ex.theorem1_S(P, B, w))[0] for w in V)
+    assert worst(0.999 * d) > 0 > worst(1.001 * d)
+
+
+def test_sweep_brackets_the_exact_value_to_one_grid_step(setup):
+    P, Ma, B, V = setup
+    d = ex.delta_max_exact(P, Ma, B, V)
+    grid = np.geomspace(d / 10, d * 10, 101)
+    s = ex.delta_max_sweep(P, Ma, B, V, grid)
+    assert s <= d < s * grid[1] / grid[0]
+
+
+def test_delta_max_scales_as_one_over_alpha_squared_and_is_homogeneous(setup):
+    P, Ma, B, V = setup
+    d = ex.delta_max_exact(P, Ma, B, V)
+    assert np.isclose(ex.delta_max_exact(3 * P, Ma, B, V), d / 9, rtol=1e-10)
+    # (αP, αM_a): δ_max/α, and the slope δ_max·BᵀP0 is unchanged
+    assert np.isclose(ex.delta_max_exact(3 * P, 3 * Ma, B, V) * 3, d, rtol=1e-10)
+
+
+def test_zero_Ma_gives_zero_delta_when_S_is_indefinite(setup):
+    P, _, B, V = setup
+    assert ex.delta_max_exact(P, np.zeros((6, 6)), B, V) == 0.0
+
+
+def test_no_upper_limit_when_every_S_is_semidefinite():
+    # P_i = 0: S = 2 P0BBᵀP0 ⪰ 0, so any δ > 0 satisfies (20)
+    P = _random_P(4)
+    P[1:] = 0
+    V = three_story().vertices(-0.4, 0.4)
+    assert ex.delta_max_exact(P, np.eye(6), np.ones(6), V) == np.inf
