@@ -1,0 +1,122 @@
+"""Tests of robsat_lib.stability: certified verdicts are proofs, never guesses."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st, HealthCheck
+
+from robsat_lib.building import AffineSystem, shear_building, three_story
+from robsat_lib.stability import aqs, quadratic_stability, check_certificate, largest_box, check_Ma
+
+
+@pytest.fixture(scope="module")
+def building():
+    return three_story()
+
+
+@pytest.fixture(scope="module")
+def one_story():
+    return shear_building([1000.0], [980e3], [1407.0])
+
+
+def _hurwitz(A):
+    return np.max(np.linalg.eigvals(A).real) < 0
+
+
+def test_quadratic_stability_refuses_a_box_that_aqs_certifies(building):
+    qs = quadratic_stability(building, -0.4, 0.4)
+    assert qs.status != "certified"
+    c = aqs(building, -0.4, 0.4, relax=False)
+    assert c.status == "certified", c.message
+    assert c.P.shape == (7, 6, 6) and c.margin > 0
+
+
+def test_aqs_certificate_survives_sampling(building):
+    c = aqs(building, -0.4, 0.4, relax=False)
+    rng = np.random.default_rng(0)
+    thetas = rng.uniform(-0.4, 0.4, size=(2000, 6))
+    for th in thetas:
+        A = building.A(th)
+        assert _hurwitz(A)
+        Pth = c.P[0] + np.tensordot(th, c.P[1:], axes=1)
+        # the Lyapunov inequality itself, checked directly in physical coordinates at each sample
+        L = A.T @ Pth + Pth @ A
+        assert np.linalg.eigvalsh(Pth)[0] > 0
+        assert np.linalg.eigvalsh(L)[-1] < 0
+
+
+def test_checker_rejects_a_hand_made_wrong_certificate(one_story):
+    # independent reference: P = I is not a Lyapunov matrix for a lightly damped oscillator
+    P = np.stack([np.eye(2), np.zeros((2, 2)), np.zeros((2, 2))])
+    assert check_certificate(one_story, -0.1, 0.1, P).margin < 0
+    # the energy-plus-cross-term matrix is one: hand-built from m, k, c
+    m, k, c = 1000.0, 980e3, 1407.0
+    eps = 0.5 * c / m
+    P = np.array([[k + eps * c, eps * m], [eps * m, m]])
+    A = one_story.A()
+    assert np.linalg.eigvalsh(A.T @ P + P @ A)[-1] < 0       # independent check
+    assert check_certificate(one_story, -1e-3, 1e-3, P).margin > 0
+
+
+def test_box_with_unstable_vertex_is_never_certified(one_story):
+    # stiffness factor 1 + θ1 = -0.5 < 0 at the lower vertex: A is unstable there
+    c = aqs(one_story, [-1.5, -0.1], [0.5, 0.1])
+    assert c.status == "infeasible"
+    c = quadratic_stability(one_story, [-1.5, -0.1], [0.5, 0.1])
+    assert c.status == "infeasible"
+
+
+@pytest.mark.parametrize("bad", [
+    dict(lower=0.4, upper=-0.4), dict(lower=[0.0, 0.1, 0.2], upper=1.0), dict(lower=np.nan, upper=1.0),
+])
+def test_bad_boxes_raise_naming_the_argument(one_story, bad):
+    with pytest.raises(ValueError, match="lower|upper"):
+        aqs(one_story, bad["lower"], bad["upper"])
+
+
+@pytest.mark.parametrize("Ma, word", [
+    (np.array([[1.0, 2.0], [0.0, 1.0]]), "symmetric"), (-np.eye(2), "positive definite"),
+    (np.full((2, 2), np.nan), "NaN"), (np.eye(3), "shape"),
+])
+def test_bad_Ma_raises_naming_Ma(Ma, word):
+    with pytest.raises(ValueError, match=f"Ma.*{word}|{word}.*Ma"):
+        check_Ma(Ma, 2)
+
+
+def test_largest_box_is_the_largest_certified_bound(one_story):
+    r = largest_box(one_story, lower=-0.5, method="aqs", upper_bracket=(0.01, 5000.0), rtol=0.1,
+                    progress=False)
+    certified = [u for u, s in r.steps if s == "certified"]
+    assert certified and r.upper == max(certified)
+    assert all(s != "certified" for u, s in r.steps if u > r.upper)
+    assert r.certificate.certified
+
+
+def _random_system(draw):
+    n = draw(st.integers(2, 3))
+    K = draw(st.integers(1, 2))
+    vals = st.floats(-2, 2, allow_nan=False)
+    A0 = np.array(draw(st.lists(vals, min_size=n * n, max_size=n * n))).reshape(n, n) - 2.5 * np.eye(n)
+    Ai = np.array(draw(st.lists(st.floats(-1, 1), min_size=K * n * n, max_size=K * n * n))).reshape(K, n, n)
+    return AffineSystem(A0, Ai, np.ones(n), np.zeros(n))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.data())
+def test_certified_random_boxes_contain_no_unstable_sample(data):
+    sys = _random_system(data.draw)
+    r = data.draw(st.floats(0.05, 1.5))
+    c = aqs(sys, -r, r)
+    if c.status == "certified":
+        th = np.random.default_rng(1).uniform(-r, r, size=(500, sys.K))
+        assert all(_hurwitz(sys.A(t)) for t in th)
+        assert all(_hurwitz(sys.A(v)) for v in sys.vertices(-r, r))
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.floats(0.05, 2.0), st.floats(0.1, 1.0))
+def test_obviously_unstable_system_is_never_certified(shift, r):
+    # A0 has an eigenvalue +shift: every A(θ) in a small box is unstable
+    A0 = np.diag([shift, -1.0])
+    Ai = np.array([[[0.0, 0.1], [0.1, 0.0]]]) * 0.01
+    sys = AffineSystem(A0, Ai, np.ones(2), np.zeros(2))
+    assert aqs(sys, -r, r).status != "certified"
+    assert quadratic_stability(sys, -r, r).status != "certified"
