@@ -20,3 +20,11 @@ from .controllers import (ControllerDesign, energy_weight, LQR, BangBang, MBBC, 
                           sliding_surface, comparison_controllers)
 __all__ += ["ControllerDesign", "energy_weight", "LQR", "BangBang", "MBBC", "SSMC",
             "sliding_surface", "comparison_controllers"]
+
+from .stability import (Certificate, quadratic_stability, aqs, check_certificate, largest_box,  # noqa: E402
+                        BoxSearch, LMIProblem, get_problem)
+from .synthesis import (Theorem1Design, theorem1, delta_max, gain_scheduled_law, delta_max_table,  # noqa: E402
+                        bounds_table, PAPER_MA)
+__all__ += ["Certificate", "quadratic_stability", "aqs", "check_certificate", "largest_box", "BoxSearch",
+            "LMIProblem", "get_problem", "Theorem1Design", "theorem1", "delta_max", "gain_scheduled_law",
+            "delta_max_table", "bounds_table", "PAPER_MA"]
