@@ -137,17 +137,21 @@ def _cert_dict(cert) -> dict:
 
 @cached
 def aqs_lyapunov(lower: float = -0.4, upper: float = 0.4, relax=True, Ma=None,
-                 normalization: str = "min_trace") -> dict:
+                 normalization: str = "min_trace", margin_tol: float | None = None) -> dict:
     """P0 … PK of an affine Lyapunov function on the box [lower, upper]^K (building of Section 5).
 
     Solves (13), (25)-(27) (``relax=True``, Remark 2) or (13)-(15) (``relax=False``), with
     M_a added as in (19)/(25) when ``Ma`` is given, and returns the checked certificate's
     essentials: ``status``, ``P`` (K+1, n, n), ``N``, ``margin``, ``method``, ``message``.
     Used for the gain-scheduled law (12) in chapter 5 and for Theorem 1 in chapter 6.
+    ``margin_tol`` overrides the smallest normalised margin of the numpy check accepted as a
+    proof (the engine's default when None): M_a = μ_a I is badly conditioned in the engine's
+    scaled coordinates, and its certified margins are ~1e-10.
     """
     from .stability import aqs
     Ma = None if Ma is None else (np.asarray(Ma, dtype=float) if np.ndim(Ma) else float(Ma))
-    cert = aqs(three_story(), lower, upper, relax=relax, Ma=Ma, normalization=normalization)
+    kw = {} if margin_tol is None else {"margin_tol": float(margin_tol)}
+    cert = aqs(three_story(), lower, upper, relax=relax, Ma=Ma, normalization=normalization, **kw)
     return _cert_dict(cert)
 
 
@@ -193,7 +197,8 @@ def delta_max_sweep(P, Ma, B, vertices, deltas) -> float:
 
 
 @cached
-def theorem1_design(theta_e: float = 0.4, Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), relax="scalar") -> dict:
+def theorem1_design(theta_e: float = 0.4, Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), relax="scalar",
+                    margin_tol: float | None = None) -> dict:
     """Theorem 1 on |θ_i| ≤ θ_e: P from (13), (25)-(27) with M_a (min-trace normalisation), δ_max of (20).
 
     ``Ma``: scalar μ_a (M_a = μ_a I), a length-n diagonal, or 0 (plain AQS, the gain-scheduled case).
@@ -207,9 +212,10 @@ def theorem1_design(theta_e: float = 0.4, Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), rel
         M = float(Ma) * np.eye(n)
     else:
         M = np.diag(np.asarray(Ma, dtype=float))
-    cert = aqs_lyapunov(-theta_e, theta_e, relax=relax, Ma=None if not np.any(M) else tuple(np.diag(M)) if np.allclose(M, np.diag(np.diag(M))) else M)
+    cert = aqs_lyapunov(-theta_e, theta_e, relax=relax, Ma=None if not np.any(M) else tuple(np.diag(M)),
+                        margin_tol=margin_tol)
     out = {"status": cert["status"], "P": cert["P"], "Ma": M, "theta_e": float(theta_e),
-           "message": cert["message"], "delta_max": float("nan"), "gain": None}
+           "message": cert["message"], "margin": cert["margin"], "delta_max": float("nan"), "gain": None}
     if cert["status"] == "certified":
         V = system.vertices(-theta_e, theta_e)
         d = delta_max_exact(cert["P"], M, system.B, V)
@@ -220,7 +226,7 @@ def theorem1_design(theta_e: float = 0.4, Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), rel
 
 @cached
 def table2_delta(mu_as=(0.0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.4, relax="scalar",
-                 solve_at=(5e2, 5e4)) -> dict:
+                 solve_at=(5e2, 5e4), margin_tol: float = 1e-12) -> dict:
     """Table 2: δ_max for M_a = μ_a I on |θ_i| ≤ θ_e, with our min-trace normalisation of P.
 
     The LMIs are solved at μ_a = 0 and at ``solve_at``; the other rows follow exactly from the
@@ -233,7 +239,7 @@ def table2_delta(mu_as=(0.0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float 
     out = {}
     base = {}
     for mu in (0.0,) + tuple(solve_at):
-        base[mu] = theorem1_design(theta_e, float(mu), relax)
+        base[mu] = theorem1_design(theta_e, float(mu), relax, margin_tol)
     ref = float(solve_at[0])
     for mu in map(float, mu_as):
         if mu in base:
@@ -260,7 +266,7 @@ def fig4_curve(theta_es=(0.1, 0.2, 0.3, 0.4), Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2),
 
 @cached
 def table1_bounds(mu_as=(0.0, 10.0), lower: float = -0.99, upper_bracket=(1.0, 1000.0), rtol: float = 0.25,
-                  relax="scalar") -> dict:
+                  relax="scalar", margin_tol: float = 1e-12) -> dict:
     """Table 1: the largest certified θ̄ with θ̲ = ``lower`` for M_a = μ_a I (μ_a = 0: plain AQS, law (12)).
 
     Bisection of :func:`stability.largest_box` (geometric, relative tolerance ``rtol`` — coarse
@@ -271,7 +277,7 @@ def table1_bounds(mu_as=(0.0, 10.0), lower: float = -0.99, upper_bracket=(1.0, 1
     out = {}
     for mu in mu_as:
         r = largest_box(three_story(), lower=lower, relax=relax, Ma=float(mu) if mu else None,
-                        upper_bracket=upper_bracket, rtol=rtol, progress=False)
+                        upper_bracket=upper_bracket, rtol=rtol, progress=False, margin_tol=margin_tol)
         out[float(mu)] = {"upper": r.upper, "steps": list(r.steps), "elapsed": r.elapsed}
     return out
 
@@ -283,22 +289,66 @@ EXAMPLE_MA = (5e5, 5e5, 5e5, 5e2, 5e2, 5e2)
 FIG3_THETA = (0.4, 0.4, 0.4, -0.4, -0.4, -0.4)
 
 
+@functools.lru_cache(maxsize=1)
+def _example_system():
+    """One shared building: the LMI engine compiles its problem once per system object."""
+    return three_story()
+
+
 @cached
-def example_design(theta_e: float = 0.4, Ma: tuple = EXAMPLE_MA, **theorem1_kw) -> dict:
+def example_design(theta_e: float = 0.4, Ma: tuple = EXAMPLE_MA, normalization: str = "min_trace") -> dict:
     """Theorem 1 on the box |θ_i| ≤ θ_e for the building of Section 5, as picklable essentials.
+
+    Uses ``robsat_lib.synthesis.theorem1`` when it is installed; otherwise the relaxed LMIs
+    (13), (25)-(27) with M_a of :func:`robsat_lib.stability.aqs` and the exact δ_max of (20)
+    from :func:`robsat_lib.lab.delta_max_exact` (the same conditions; ``engine`` says which).
 
     Returns a dict with ``status``, ``P`` (K+1, n, n), ``delta_max`` (eq. (20), exact),
     ``Ma`` (n, n), ``theta_e``, ``controller`` (the fixed-gain law (16) with δ = δ_max,
-    a FeedbackLaw for u_max = 700 N) and ``gain`` (its row g: u = −700·sat(g·x), 1/unit of state).
+    a FeedbackLaw for u_max = 700 N, None unless certified), ``gain`` (its row g:
+    u = −700·sat(g·x), 1/unit of state), ``engine`` and ``repr``.
     """
-    from .synthesis import theorem1
-    system = three_story()
+    from .controllers import FeedbackLaw
+    system = _example_system()
     Ma = np.diag(np.asarray(Ma, dtype=float)) if np.ndim(Ma) == 1 else np.asarray(Ma, dtype=float)
-    d = theorem1(system, -theta_e, theta_e, Ma, **theorem1_kw)
-    law = d.controller(u_max=700.0) if d.status == "certified" else None
-    return {"status": d.status, "P": np.asarray(d.P), "delta_max": float(d.delta_max), "Ma": Ma,
+    try:
+        from .synthesis import theorem1
+    except ImportError:
+        theorem1 = None
+    if theorem1 is not None:
+        d = theorem1(system, -theta_e, theta_e, Ma, normalization=normalization)
+        status, P, dmax, engine = d.status, d.P, float(d.delta_max), "synthesis.theorem1"
+        law = d.controller(u_max=700.0) if status == "certified" else None
+    else:
+        from .lab import delta_max_exact
+        from .stability import aqs
+        d = aqs(system, -theta_e, theta_e, relax=True, Ma=Ma, normalization=normalization)
+        status, P, engine = d.status, d.P, "stability.aqs + lab.delta_max_exact"
+        dmax = delta_max_exact(system, P, Ma, -theta_e, theta_e) if status == "certified" else float("nan")
+        law = (FeedbackLaw(dmax * (np.asarray(P[0]) @ system.B) / 700.0, 700.0, "sat", "proposed")
+               if status == "certified" and np.isfinite(dmax) else None)
+    return {"status": status, "P": None if P is None else np.asarray(P), "delta_max": dmax, "Ma": Ma,
             "theta_e": float(theta_e), "controller": law,
-            "gain": None if law is None else np.asarray(law.gain), "repr": repr(d)}
+            "gain": None if law is None else np.asarray(law.gain), "engine": engine, "repr": repr(d)}
+
+
+def paper_vs_ours(ours: dict, paper: dict) -> "pd.DataFrame":
+    """One table of paper / ours / difference (%) per (controller, story), drift (cm) and acceleration (m/s²).
+
+    ``ours`` and ``paper`` map a controller name to {"drift_cm": (3,), "acc": (3,)}; the
+    controllers of ``paper`` are shown, in its order.
+    """
+    import pandas as pd
+    rows = []
+    for name, p in paper.items():
+        o = ours[name]
+        for j in range(len(p["drift_cm"])):
+            rows.append({"controller": name, "story": j + 1,
+                         "d paper (cm)": p["drift_cm"][j], "d ours (cm)": o["drift_cm"][j],
+                         "d diff (%)": 100 * (o["drift_cm"][j] / p["drift_cm"][j] - 1),
+                         "acc paper (m/s²)": p["acc"][j], "acc ours (m/s²)": o["acc"][j],
+                         "acc diff (%)": 100 * (o["acc"][j] / p["acc"][j] - 1)})
+    return pd.DataFrame(rows).set_index(["controller", "story"])
 
 
 @cached
@@ -366,6 +416,10 @@ def fig5_forces(theta_es: tuple = (0.01, 0.2, 0.4), record: str = "chopra", t_en
     out = {}
     for te in theta_es:
         d = example_design(te)
+        if d["controller"] is None:  # not certified: no law to run, and never "no control" in disguise
+            out[te] = {"delta_max": d["delta_max"], "gain": None, "status": d["status"], "t": None, "u": None,
+                       "drift_cm": None, "saturated": float("nan")}
+            continue
         r = simulate(system, d["controller"], motion, t_end=t_end)
         out[te] = {"delta_max": d["delta_max"], "gain": d["gain"], "status": d["status"], "t": r.t, "u": r.u,
                    "drift_cm": r.peak_drift * 100,
@@ -504,24 +558,96 @@ def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = 0.4,
     return out
 
 
-# --- chapters 5-6 (bang-bang, Theorem 1) ---------------------------------------------------
-def _cert_dict(cert) -> dict:
-    """The picklable essentials of a stability Certificate."""
-    return {"status": cert.status, "P": cert.P, "N": cert.N, "margin": cert.margin,
-            "method": cert.method, "message": cert.message, "solve_time": cert.solve_time}
+# --- chapters 3-4 (stability, relaxation) ----------------------------------------------------
+def slice_system(params=(0, 3)):
+    """The building of Section 5 with only θ_i, i in ``params`` (0-based), uncertain; the others fixed at 0.
+
+    Returns an AffineSystem with K = len(params) (e.g. (0, 3): θ1 stiffness and θ4 damping of story 1),
+    used for the two-dimensional pictures of chapter 3.
+    """
+    from .building import AffineSystem
+    b = three_story()
+    idx = [int(i) for i in params]
+    if not idx or len(set(idx)) != len(idx) or min(idx) < 0 or max(idx) >= b.K:
+        raise ValueError(f"params must be distinct indices in 0..{b.K - 1}, got {params!r}")
+    return AffineSystem(b.A0, b.A_i[idx], b.B, b.E, parameter_names=tuple(b.parameter_names[i] for i in idx),
+                        n_dof=b.n_dof, masses=b.masses)
+
+
+def energy_lyapunov(system=None, eps: float = 1e-3) -> np.ndarray:
+    """P0 … PK of V(x, θ) = xᵀP(θ)x = q̇ᵀMq̇ + qᵀK(θ)q + 2ε qᵀMq̇ for a shear building (q: floor displacements).
+
+    The mechanical energy (doubled) plus a small cross term. P(θ) is affine in θ (only the stiffness
+    parameters enter, P_i = diag(K_i, 0)), and for 0 < ε small enough it is an affine quadratic
+    Lyapunov function on any box inside θ > −1: A(θ)ᵀP(θ) + P(θ)A(θ) = −[[2εK, εC], [εC, 2(C − εM)]]
+    is then negative definite, and A_iᵀP_i + P_iA_i = 0, so (15) holds with equality.
+
+    Returns
+    -------
+    ndarray, shape (K+1, n, n), physical coordinates.
+    """
+    system = three_story() if system is None else system
+    if system.masses is None:
+        raise ValueError("energy_lyapunov needs a building model (AffineSystem with masses)")
+    if not eps > 0:
+        raise ValueError(f"eps must be positive, got {eps}")
+    nd = system.n_dof
+    M = np.diag(system.masses)
+    Z = np.zeros((nd, nd))
+
+    def block(Kpart, cross):
+        return np.block([[Kpart, cross], [cross, Z]])
+
+    P0 = np.block([[-M @ system.A0[nd:, :nd], eps * M], [eps * M, M]])
+    Pi = [block(-M @ Ai[nd:, :nd], Z) for Ai in system.A_i]
+    return np.array([P0] + Pi)
 
 
 @cached
-def aqs_lyapunov(lower: float = -0.4, upper: float = 0.4, relax=True, Ma=None,
-                 normalization: str = "min_trace") -> dict:
-    """P0 … PK of an affine Lyapunov function on the box [lower, upper]^K (building of Section 5).
+def symmetric_quadratic_radius(params: tuple | None = None, rmin: float = 1e-4, rmax: float = 0.5,
+                               rtol: float = 0.02) -> dict:
+    """Largest r with quadratic stability certified on the box |θ_i| ≤ r (bisection, geometric).
 
-    Solves (13), (25)-(27) (``relax=True``, Remark 2) or (13)-(15) (``relax=False``), with
-    M_a added as in (19)/(25) when ``Ma`` is given, and returns the checked certificate's
-    essentials: ``status``, ``P`` (K+1, n, n), ``N``, ``margin``, ``method``, ``message``.
-    Used for the gain-scheduled law (12) in chapter 5 and for Theorem 1 in chapter 6.
+    ``params`` selects a slice (see :func:`slice_system`); None means all six parameters.
+    Returns ``radius`` (largest certified r), ``refused`` (smallest r not certified) and ``steps``.
     """
-    from .stability import aqs
-    Ma = None if Ma is None else (np.asarray(Ma, dtype=float) if np.ndim(Ma) else float(Ma))
-    cert = aqs(three_story(), lower, upper, relax=relax, Ma=Ma, normalization=normalization)
-    return _cert_dict(cert)
+    from .stability import quadratic_stability
+    system = three_story() if params is None else slice_system(params)
+    steps = []
+    for r in (rmax, rmin):
+        steps.append((r, quadratic_stability(system, -r, r).status))
+    if steps[0][1] == "certified":
+        return {"radius": rmax, "refused": float("nan"), "steps": steps}
+    if steps[1][1] != "certified":
+        return {"radius": float("nan"), "refused": rmin, "steps": steps}
+    lo, hi = rmin, rmax
+    while hi / lo - 1 > rtol:
+        mid = float(np.sqrt(lo * hi))
+        st = quadratic_stability(system, -mid, mid).status
+        steps.append((mid, st))
+        lo, hi = (mid, hi) if st == "certified" else (lo, mid)
+    return {"radius": lo, "refused": hi, "steps": steps}
+
+
+@cached
+def largest_upper(params: tuple | None = None, lower: float = -0.99, method: str = "aqs", relax=False,
+                  upper_bracket: tuple = (1.0, 1000.0), rtol: float = 1e-2, normalization: str = "min_trace",
+                  fallback: str | None = None) -> dict:
+    """Table 1's search (θ̲ fixed, largest certified θ̄) through :func:`robsat_lib.stability.largest_box`.
+
+    ``params`` selects a slice (see :func:`slice_system`); None means the six-parameter building.
+    ``relax`` is passed to :func:`robsat_lib.stability.aqs` (False: (13)-(15); True: (25)-(27);
+    an array: N_i = λ_i I fixed). ``fallback`` is the engine's second solver (None: CLARABEL only; a
+    failed solve then counts as "not certified" instead of costing a slow SCS run). Returns ``upper``, ``steps`` ((θ̄, verdict) pairs), ``n_solves``,
+    ``elapsed`` (s, wall clock of the whole search), ``per_solve`` (s), ``method`` and ``margin``.
+    """
+    from .stability import largest_box
+    system = three_story() if params is None else slice_system(params)
+    if not isinstance(relax, (bool, str)):
+        relax = np.asarray(relax, dtype=float)
+    r = largest_box(system, lower, method=method, relax=relax, upper_bracket=upper_bracket, rtol=rtol,
+                    normalization=normalization, progress=False, fallback=fallback)
+    c = r.certificate
+    return {"upper": r.upper, "lower": r.lower, "steps": list(r.steps), "n_solves": len(r.steps),
+            "elapsed": r.elapsed, "per_solve": r.elapsed / max(len(r.steps), 1), "method": r.method,
+            "margin": float("nan") if c is None else c.margin}
