@@ -16,7 +16,6 @@ parse:
   myst_dmath_allow_labels: true  # $$ ... $$ (19) keeps the paper's equation numbers
 
 bibtex_bibfiles: [references.bib]
-bibtex_reference_style: author_year  # {cite}`...` renders as "Lim et al. (2006)"
 
 sphinx:
   extra_extensions: [sphinx_proof, sphinx_exercise]  # sphinxcontrib.bibtex: added by Jupyter Book since bibtex_bibfiles is set
@@ -24,6 +23,7 @@ sphinx:
     offline_assets: scripts/  # loads _static/vendor/ files only where needed; warns on any remote asset
   config:
     html_show_copyright: false
+    bibtex_reference_style: author_year  # "Lim et al. (2006)", not [LPM06]; Jupyter Book ignores it at top level
     # Plotly figures carry two outputs: application/vnd.plotly.v1+json for JupyterLab
     # and text/html for the book.  myst-nb warns about the first even though it picks
     # the second; an output with *no* renderable type still fails (mystnb.mime_priority).

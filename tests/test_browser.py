@@ -188,7 +188,9 @@ def test_page_renders_offline(visits, name):
         except sync_api.TimeoutError:
             problems.append(f"only {v.count('.plotly-graph-div .main-svg')} of {n_plotly} plotly figures drew")
     n_views = v.count('script[type="application/vnd.jupyter.widget-view+json"]')
-    if n_views:
+    if n_views and not v.count('script[type="application/vnd.jupyter.widget-state+json"]'):
+        problems.append(f"{n_views} widget views but no saved widget state (did the notebook run to the end?)")
+    elif n_views:
         try:
             page.wait_for_function(f"document.querySelectorAll('.jupyter-widgets').length >= {n_views}",
                                    timeout=15_000)
@@ -213,7 +215,9 @@ def test_page_renders_offline(visits, name):
 
 
 def move_first_plotly_slider(page) -> tuple[str, str]:
-    """Drag the first plotly slider on the page to its last step, like a reader would.
+    """Drag the first plotly slider on the page to its far end, like a reader would.
+
+    The grip goes to the last step, or to the first if it already sits on the last.
 
     Returns a signature of the figure's trace data (visibility and the first values of x, y)
     before and after, so the caller can assert that moving the slider changed the figure.
@@ -232,9 +236,12 @@ def move_first_plotly_slider(page) -> tuple[str, str]:
     figure.scroll_into_view_if_needed()
     rail = figure.locator(".slider-rail-touch-rect").first.bounding_box()
     grip = figure.locator(".slider-grip-rect").first.bounding_box()
+    at_last = figure.evaluate("gd => { const s = gd.layout.sliders[0]; "
+                              "return (s.active || 0) >= s.steps.length - 1; }")
+    target_x = rail["x"] + 2 if at_last else rail["x"] + rail["width"] - 2
     page.mouse.move(grip["x"] + grip["width"] / 2, grip["y"] + grip["height"] / 2)
     page.mouse.down()
-    page.mouse.move(rail["x"] + rail["width"] - 2, rail["y"] + rail["height"] / 2, steps=10)
+    page.mouse.move(target_x, rail["y"] + rail["height"] / 2, steps=10)
     page.mouse.up()
     try:
         page.wait_for_function(f"() => ({signature})() !== {before!r}", timeout=5_000)
