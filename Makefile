@@ -43,11 +43,16 @@ browser: $(STAMP) chromium book
 test: $(STAMP)
 	$(PY) -m pytest -q -n 2 --dist loadscope tests book/ --nbval-lax --nbval-current-env --ignore=tests/test_browser.py
 
+# The lab chapter in JupyterLab on localhost; the URL it prints carries the access token.
 lab: $(STAMP)
-	$(VENV)/bin/jupyter lab book/
+	$(VENV)/bin/jupyter lab book/lab.ipynb --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=$(CURDIR)
 
+# The lab as a stand-alone page (code hidden) for a class: http://127.0.0.1:$(VOILA_PORT)/.
+# To serve a room, run e.g. `make voila VOILA_IP=0.0.0.0` on a trusted network.
+VOILA_PORT ?= 8866
+VOILA_IP   ?= 127.0.0.1
 voila: $(STAMP)
-	$(VENV)/bin/voila book/lab.ipynb --port=8866 --Voila.ip=127.0.0.1
+	$(VENV)/bin/voila book/lab.ipynb --no-browser --port=$(VOILA_PORT) --Voila.ip=$(VOILA_IP)
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done

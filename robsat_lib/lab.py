@@ -438,7 +438,7 @@ class Lab:
                       for i, nm in enumerate(THETA_NAMES)]
         self.link_k = W.Checkbox(value=False, description="link stiffness (θ1=θ2=θ3)", indent=False)
         self.link_c = W.Checkbox(value=False, description="link damping (θ4=θ5=θ6)", indent=False)
-        self.theta_e = W.FloatSlider(value=theta_e, min=0.0, max=1.0, step=0.05, description="θ_e (box)",
+        self.theta_e = W.FloatSlider(value=theta_e, min=0.05, max=1.0, step=0.05, description="θ_e (box)",
                                      continuous_update=False, readout_format=".2f", style=style, layout=lay)
         self.mu_a = W.FloatLogSlider(value=mu_a, base=10, min=0, max=7, step=0.25, description="μ_a",
                                      continuous_update=False, readout_format=".3g", style=style, layout=lay)
@@ -470,9 +470,37 @@ class Lab:
         design = W.VBox([W.HTML("<b>design (Theorem 1)</b>"), self.theta_e, self.mu_a, self.ma_shape,
                          self.paper_button, self.delta_fraction, self.normalization, self.record])
         self.widget = W.VBox([W.HBox([plant, design]), self.status, self.figure, self.table])
+        self._initial = {"theta": 0.0, "theta_e": theta_e, "mu_a": mu_a, "ma_shape": ma_shape,
+                         "delta_fraction": delta_fraction, "normalization": normalization, "record": record,
+                         "link_k": False, "link_c": False}
         self.update()
 
     # ......................................................................... settings
+    def set(self, **values) -> str:
+        """Set several controls at once with a single update, e.g. ``lab.set(theta_e=0.2, mu_a=1e3)``.
+
+        Keys: ``theta`` (scalar or 6 values), ``theta_e``, ``mu_a``, ``ma_shape``, ``delta_fraction``,
+        ``normalization``, ``record``, ``link_k``, ``link_c``. Returns the kind of update.
+        """
+        self._busy = True
+        try:
+            for key, val in values.items():
+                if key == "theta":
+                    for sl, v in zip(self.theta, np.broadcast_to(np.asarray(val, dtype=float), (6,))):
+                        sl.value = float(v)
+                elif key in ("theta_e", "mu_a", "ma_shape", "delta_fraction", "normalization", "record",
+                             "link_k", "link_c"):
+                    getattr(self, key).value = val
+                else:
+                    raise ValueError(f"unknown control {key!r}")
+        finally:
+            self._busy = False
+        return self.update()
+
+    def reset(self) -> str:
+        """Back to the controls' initial values (one update)."""
+        return self.set(**self._initial)
+
     def setting(self) -> dict:
         """The current values of every control, as plain Python numbers."""
         return {"theta": tuple(round(float(s.value), 6) for s in self.theta),
@@ -550,6 +578,8 @@ class Lab:
         """(Design, from_cache) for the design inputs; solves Theorem 1 only on a cache miss."""
         def solve():
             self.n_solves += 1
+            self.status.value = (f"<span style='color:#666'>solving Theorem 1 on |θ_i| ≤ {theta_e:g} "
+                                 f"({NORMALIZATION_LABELS[normalization]})…</span>")
             try:
                 return self.designer(self.system, theta_e, Ma, normalization)
             except Exception as exc:  # a message in the lab, never a traceback
@@ -654,9 +684,9 @@ def _quantize(y):
 
 
 @cached
-def twin_grid(theta_e_values=(0.0, 0.2, 0.4, 0.6, 0.8), mu_a_values=(1e1, 1e3, 1e4, 1e5, 5e5),
+def twin_grid(theta_e_values=(0.1, 0.25, 0.4, 0.55, 0.7), mu_a_values=(5e3, 5e4, 5e5),
               theta_cases=(("nominal", 0.0), ("θ = +0.4", 0.4), ("θ = −0.4", -0.4)),
-              ma_shape="paper", normalization="radius", record="chopra", u_max=700.0, pga_g=0.112,
+              ma_shape="paper", normalization="min_trace", record="chopra", u_max=700.0, pga_g=0.112,
               h=1e-3, progress=True, designer=None) -> dict:
     """Designs and responses over θ_e × μ_a × θ cases for the kernel-free twin (cached on disk).
 
@@ -715,7 +745,8 @@ def _summary(i, j, c, grid):
     if d["status"] != "certified" or grid["prop"][i][j][c] is None:
         return head + f"{d['status'].upper()} — no controller (traces: no control, LQR)"
     p = grid["prop"][i][j][c]
-    return (head + f"CERTIFIED, δ_max = {d['delta_max']:.4g}; robust saturation: d₁ {p.peak_drift_cm[0]:.3f} cm, "
+    return (head + f"CERTIFIED, δ_max = {d['delta_max']:.4g}, gain ‖δ_max·BᵀP0‖ = {d['gain']:.4g}; "
+            f"robust saturation: d₁ {p.peak_drift_cm[0]:.3f} cm, "
             f"ẍ_a3 {p.peak_acc[2]:.2f} m/s², |u| {p.peak_force:.0f} N")
 
 

@@ -231,3 +231,14 @@ def test_twin_html_embeds_the_grid_and_loads_plotly_locally(fake):
     q, s = L._quantize(grid["prop"][0][1][0].drift1)
     y = grid["prop"][0][1][0].drift1
     assert np.max(np.abs(q * s - y)) <= np.max(np.abs(y)) / 32767 + 1e-15
+
+
+def test_set_and_reset_change_several_controls_in_one_update(lab, fake):
+    start = lab.table.value
+    n = len(lab.history)
+    lab.set(theta=0.2, theta_e=0.2, delta_fraction=0.5)
+    assert len(lab.history) == n + 1 and lab.table.value != start
+    lab.reset()
+    assert lab.setting()["theta"] == (0.0,) * 6 and lab.table.value == start
+    with pytest.raises(ValueError, match="unknown control"):
+        lab.set(bogus=1)
