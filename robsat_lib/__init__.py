@@ -28,3 +28,6 @@ from .synthesis import (Theorem1Design, theorem1, delta_max, gain_scheduled_law,
 __all__ += ["Certificate", "quadratic_stability", "aqs", "check_certificate", "largest_box", "BoxSearch",
             "LMIProblem", "get_problem", "Theorem1Design", "theorem1", "delta_max", "gain_scheduled_law",
             "delta_max_table", "bounds_table", "PAPER_MA"]
+
+from . import lab  # noqa: E402  (the interactive lab; ipywidgets is imported only when a Lab is built)
+__all__ += ["lab"]
