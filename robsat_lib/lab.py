@@ -684,7 +684,7 @@ def _quantize(y):
 
 
 @cached
-def twin_grid(theta_e_values=(0.1, 0.25, 0.4, 0.55, 0.7), mu_a_values=(5e3, 5e4, 5e5),
+def twin_grid(theta_e_values=(0.1, 0.3, 0.5, 0.7), mu_a_values=(5e3, 5e4, 5e5),
               theta_cases=(("nominal", 0.0), ("θ = +0.4", 0.4), ("θ = −0.4", -0.4)),
               ma_shape="paper", normalization="min_trace", record="chopra", u_max=700.0, pga_g=0.112,
               h=1e-3, progress=True, designer=None) -> dict:
