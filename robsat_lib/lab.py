@@ -741,12 +741,12 @@ def _pack(run):
 
 def _summary(i, j, c, grid):
     d = grid["designs"][i][j]
-    head = f"θ_e = {grid['theta_e'][i]:g}, μ_a = {grid['mu_a'][j]:.3g}, plant {grid['cases'][c]}: "
+    head = f"design |θ_i| ≤ {grid['theta_e'][i]:g}, μ_a = {grid['mu_a'][j]:.3g}; plant {grid['cases'][c]}: "
     if d["status"] != "certified" or grid["prop"][i][j][c] is None:
         return head + f"{d['status'].upper()} — no controller (traces: no control, LQR)"
     p = grid["prop"][i][j][c]
-    return (head + f"CERTIFIED, δ_max = {d['delta_max']:.4g}, gain ‖δ_max·BᵀP0‖ = {d['gain']:.4g}; "
-            f"robust saturation: d₁ {p.peak_drift_cm[0]:.3f} cm, "
+    return (head + f"CERTIFIED, δ_max = {d['delta_max']:.4g}, gain ‖δ_max·BᵀP0‖ = {d['gain']:.4g}<br>"
+            f"robust saturation peaks: d₁ {p.peak_drift_cm[0]:.3f} cm, "
             f"ẍ_a3 {p.peak_acc[2]:.2f} m/s², |u| {p.peak_force:.0f} N")
 
 
@@ -782,9 +782,9 @@ def twin_figure(grid, i0=None, j0=None, c0=0):
         return dict(active=active, currentvalue=dict(prefix=prefix), pad=dict(t=8, b=0), y=y, len=1.0,
                     steps=[dict(method="skip", label=lab, value=f"{key}:{k}", args=[None]) for k, lab in enumerate(labels)])
     fig.update_layout(
-        height=900, margin=dict(t=90, b=10, l=70, r=20), template="plotly_white",
+        height=900, margin=dict(t=110, b=10, l=70, r=20), template="plotly_white",
         title=dict(text=_summary(i0, j0, c0, grid), font=dict(size=13), x=0.01),
-        legend=dict(orientation="h", y=1.06, x=0.0),
+        legend=dict(orientation="h", y=1.05, x=0.0),
         sliders=[slider("te", [f"{v:g}" for v in grid["theta_e"]], i0, "design box θ_e = ", -0.08),
                  slider("mu", [f"{v:.3g}" for v in grid["mu_a"]], j0, "μ_a = ", -0.19),
                  slider("th", grid["cases"], c0, "actual plant: ", -0.30)])

@@ -196,7 +196,7 @@ def test_voila_live_slider_updates_the_peak_table(context, voila_server):
                            " return t && t.innerText !== before; }", arg=before, timeout=60_000)
     after = table.inner_text()
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOTS / "lab-voila.png"), full_page=False)
+    page.screenshot(path=str(SCREENSHOTS / "lab-voila.png"), full_page=True)
     status = page.locator(".robsat-status").first.inner_text()
     page.close()
     assert after != before
