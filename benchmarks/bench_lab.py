@@ -92,6 +92,7 @@ def main():
         assert lab.history[-1][0] == "solve"
     assert lab.n_solves - solves_before == args.n
     statuses = sorted({lab._designs[k].status for k in lab._designs})
+    solve_med = statistics.median([lab._designs[k].solve_time for k in list(lab._designs)[-args.n:]])
     # (c) repeated settings: one slider toggled between two values whose designs and runs are cached
     c = []
     lab.set(theta_e=0.3)
@@ -113,6 +114,8 @@ def main():
     print(f"  (c) repeated setting (cache)        {1e3 * med['c']:8.1f} ms   baseline/lab = {med['base'] / med['c']:7.1f}x")
     print(f"  naive baseline (fresh cvxpy build + solve + 3 simulations, {args.baseline_n} samples) "
           f"{1e3 * med['base']:8.1f} ms")
+    print(f"  of (b), the LMI engine's solve (theorem1, median): {1e3 * solve_med:8.1f} ms; "
+          f"the lab's own share (simulation + redraw) ≈ {1e3 * (med['b'] - solve_med):.0f} ms")
     print(f"  design verdicts met in (b): {statuses}")
     target = 0.5
     for k, name in (("a", "θ"), ("b", "design"), ("c", "repeat")):
