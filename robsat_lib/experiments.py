@@ -253,14 +253,16 @@ def table2_delta(mu_as=(0.0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float 
 
 
 @cached
-def fig4_curve(theta_es=(0.1, 0.2, 0.3, 0.4), Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), relax="scalar") -> dict:
+def fig4_curve(theta_es=(0.1, 0.2, 0.3, 0.4), Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), relax="scalar",
+               margin_tol: float = 1e-12) -> dict:
     """Fig. 4: δ_max and the gain δ_max·BᵀP0 of (16) against the bound θ_e of the box |θ_i| ≤ θ_e.
 
-    Returns {"theta_e", "delta_max", "gain_norm", "status"} as lists.
+    Returns {"theta_e", "delta_max", "gain_norm", "P0_norm", "status"} as lists (min-trace P).
     """
-    rows = [theorem1_design(te, Ma, relax) for te in theta_es]
+    rows = [theorem1_design(te, Ma, relax, margin_tol) for te in theta_es]
     return {"theta_e": list(map(float, theta_es)), "delta_max": [r["delta_max"] for r in rows],
             "gain_norm": [float(np.linalg.norm(r["gain"])) if r["gain"] is not None else float("nan") for r in rows],
+            "P0_norm": [float(np.linalg.norm(r["P"][0], 2)) if r["P"] is not None else float("nan") for r in rows],
             "status": [r["status"] for r in rows]}
 
 
