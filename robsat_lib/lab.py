@@ -288,7 +288,9 @@ def _nice_ticks(lo, hi, n=5):
 
 
 def _fmt(v):
-    return f"{v:.3g}" if abs(v) >= 1e-9 else "0"
+    if abs(v) < 1e-9:
+        return "0"
+    return f"{v:.0f}" if abs(v) >= 100 else f"{v:.3g}"
 
 
 def svg_panels(t, panels, width=760, panel_h=170, stale_note="") -> str:
@@ -309,8 +311,8 @@ def svg_panels(t, panels, width=760, panel_h=170, stale_note="") -> str:
     xs = left + (np.asarray(t) - tmin) / (tmax - tmin) * pw
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{H}" viewBox="0 0 {width} {H}" '
            f'style="font-family:sans-serif;font-size:11px;background:white">']
-    # legend
-    x0 = left
+    # legend, right-aligned above the first panel (its title is on the left)
+    x0 = left + pw - sum(40 + 7 * len(name) for name in _COLORS) + 14
     for name in _COLORS:
         out.append(f'<line x1="{x0}" y1="14" x2="{x0 + 26}" y2="14" stroke="{_COLORS[name]}" stroke-width="2" '
                    f'stroke-dasharray="{_DASH[name]}"/><text x="{x0 + 31}" y="18">{name}</text>')
@@ -500,6 +502,11 @@ class Lab:
     def reset(self) -> str:
         """Back to the controls' initial values (one update)."""
         return self.set(**self._initial)
+
+    def status_text(self) -> str:
+        """The status line as plain text (for printing from Python)."""
+        import re
+        return html.unescape(re.sub(r"<[^>]+>", "", self.status.value.replace("<br>", "\n")))
 
     def setting(self) -> dict:
         """The current values of every control, as plain Python numbers."""
@@ -784,7 +791,7 @@ def twin_figure(grid, i0=None, j0=None, c0=0):
     fig.update_layout(
         height=900, margin=dict(t=110, b=10, l=70, r=20), template="plotly_white",
         title=dict(text=_summary(i0, j0, c0, grid), font=dict(size=13), x=0.01),
-        legend=dict(orientation="h", y=1.05, x=0.0),
+        legend=dict(orientation="h", yanchor="bottom", y=1.035, x=1.0, xanchor="right"),
         sliders=[slider("te", [f"{v:g}" for v in grid["theta_e"]], i0, "design box θ_e = ", -0.08),
                  slider("mu", [f"{v:.3g}" for v in grid["mu_a"]], j0, "μ_a = ", -0.19),
                  slider("th", grid["cases"], c0, "actual plant: ", -0.30)])

@@ -196,7 +196,10 @@ def test_voila_live_slider_updates_the_peak_table(context, voila_server):
                            " return t && t.innerText !== before; }", arg=before, timeout=60_000)
     after = table.inner_text()
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOTS / "lab-voila.png"), full_page=True)
+    page.locator(".robsat-status").first.scroll_into_view_if_needed()   # Voilà scrolls inside its own pane
+    page.screenshot(path=str(SCREENSHOTS / "lab-voila.png"))
+    table.scroll_into_view_if_needed()
+    page.screenshot(path=str(SCREENSHOTS / "lab-voila-table.png"))
     status = page.locator(".robsat-status").first.inner_text()
     page.close()
     assert after != before

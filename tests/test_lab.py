@@ -242,3 +242,9 @@ def test_set_and_reset_change_several_controls_in_one_update(lab, fake):
     assert lab.setting()["theta"] == (0.0,) * 6 and lab.table.value == start
     with pytest.raises(ValueError, match="unknown control"):
         lab.set(bogus=1)
+
+
+def test_status_text_is_plain(lab):
+    lab.theta[0].value = 0.9
+    text = lab.status_text()
+    assert "<" not in text and "CERTIFIED" in text and "θ outside the certified box" in text
