@@ -18,24 +18,35 @@ Numerics (see DESIGN.md, "Numerics that matter")
   frequency) and time by 1/ω_t (ω_t the spectral radius of the balanced A0). Every LMI
   X ≻ 0 is solved as the congruent T X T / ω_t ≻ 0, which is equivalent; P is returned
   in physical coordinates.
-* **Strictness / normalisation.** cvxpy has no strict inequalities. Three choices:
-  ``"min_trace"`` (default): (14) is imposed as L(ω) ⪯ −I in scaled coordinates (or
-  (19) as L(ω) + (1+ε)M_a ⪯ 0), and trace(P̃0) is minimised: the smallest P, so the
-  design of Theorem 1 is well defined. ``"plain"``: the same constraints, no objective —
-  whatever feasible point the solver returns (the paper's plain feasibility solve).
-  ``"radius"``: LMI Lab ``feasp`` style — maximise a common margin t with every strict
-  LMI ⪯ −tI in *physical* coordinates, subject to ‖(P0…PK, N1…NK)‖_F ≤ R
-  (R = 1e9 as feasp's default feasibility radius). Only this last one breaks the
-  homogeneity in (P, N, M_a) and gives μ_a a trend in Tables 1-2.
+* **Strictness / normalisation.** Conic solvers have no strict inequalities. (14) is
+  imposed as L(ω) ⪯ −I in scaled coordinates, (19)/(25) as L(ω) + M̃_a ⪯ −ε‖M̃_a‖I
+  (ε = 1e-3). Which of the many feasible P is returned is a choice, and δ_max depends
+  on it (by the factor α⁻² when P is scaled by α):
+  ``"min_trace"`` (default) minimises trace(P̃0): the smallest P, a scale-free design
+  (homogeneous in (P, N, M_a), so M_a = μ_a I gives the same controller for every μ_a).
+  ``"plain"``: no objective — whatever feasible point the solver returns, as a plain
+  feasibility solve does. ``"radius"``: LMI Lab's feasibility radius — the box is
+  accepted only if some solution has ‖(P0…PK, N1…NK)‖_F ≤ R in physical units
+  (R = 1e9, feasp's default). We compute the smallest such norm ρ (a second-order
+  cone), answer "infeasible" when ρ > R, and otherwise return the solution scaled out
+  to the sphere ‖·‖ = R (the largest P the radius allows). Only this normalisation
+  breaks the homogeneity and gives μ_a a trend in Tables 1-2.
+* **The solver.** The LMIs are assembled as conic data for Clarabel directly
+  (:class:`LMIProblem`): everything that does not depend on the box is computed once,
+  a re-solve only contracts it with the vertex coordinates. :class:`CvxpyLMIProblem`
+  is the same problem in cvxpy, kept as a readable reference and benchmark baseline.
 * **Positivity (13) at one point.** Once A(θ)ᵀP(θ) + P(θ)A(θ) ≺ 0 holds on the whole
   box, P(θ) is never singular there (Pv = 0 would give vᵀ(AᵀP+PA)v = 0), so P(θ) ≻ 0 at
   one vertex implies it on the whole (connected) box, and with A(ω) Hurwitz that one
   vertex is implied too (Lyapunov). The solver sees one positivity LMI (like MATLAB's
   ``pdlstab``); the checker still checks every vertex.
-* **Certified, never guessed.** A verdict "certified" is given only when
-  :func:`check_certificate` (numpy only) proves the LMIs from the returned matrices,
-  including a rigorous allowance for any small violation of the non-strict
-  constraints (15)/(26)/(27); solver trouble gives "inconclusive".
+* **Certified, never guessed.** "certified" only when :func:`check_certificate` (numpy
+  only) proves the LMIs from the returned matrices, including a rigorous allowance for any
+  small violation of the non-strict (15)/(26)/(27). "infeasible" only when a vertex A(ω)
+  is not Hurwitz, or when the solver's Farkas certificate passes our own check (projected
+  onto null(Aᵀ), in the dual cone, bᵀz < 0), or (``"radius"``) when the smallest norm
+  exceeds R. Everything else — a failed solve, a point that fails the check, a
+  certificate that fails the check — is "inconclusive".
 """
 from __future__ import annotations
 
@@ -51,14 +62,14 @@ import cvxpy as cp
 from .building import AffineSystem, check_box
 
 __all__ = [
-    "Certificate", "CheckResult", "BoxSearch", "LMIProblem",
+    "Certificate", "CheckResult", "BoxSearch", "LMIProblem", "CvxpyLMIProblem",
     "quadratic_stability", "aqs", "check_certificate", "largest_box", "check_Ma",
     "NORMALIZATIONS",
 ]
 
 NORMALIZATIONS = ("min_trace", "plain", "radius")
 MARGIN_TOL = 1e-9          # smallest normalised margin we accept as a proof
-_EPS_MA = 1e-3             # (19) imposed as L + (1 + _EPS_MA) M_a ⪯ 0 in "min_trace"/"plain"
+_EPS_MA = 1e-3             # strict (19)/(25): L + M̃_a ⪯ −_EPS_MA·‖M̃_a‖·I in scaled units
 
 
 # ----------------------------------------------------------------------------- results
@@ -307,9 +318,12 @@ def _unstable_vertex(system, V):
     return None
 
 
-# ----------------------------------------------------------------------------- the LMI problem
-class LMIProblem:
-    """The LMIs (13)-(15) / (19) / (25)-(27) compiled once with cvxpy Parameters (DPP).
+# ----------------------------------------------------------------------------- the cvxpy formulation
+class CvxpyLMIProblem:
+    """The same LMIs as :class:`LMIProblem`, as a cvxpy problem with Parameters (DPP).
+
+    Kept as the readable reference formulation and as the baseline of the benchmarks;
+    :class:`LMIProblem` (Clarabel directly) is what the library uses.
 
     Built once per structure (system, number of vertices, relaxation, normalisation,
     whether M_a is present) and re-solved for new box bounds and M_a with :meth:`solve`.
@@ -357,14 +371,6 @@ class LMIProblem:
         self.Om2 = cp.Parameter((nV, K), name="omega2")
         self.C = cp.Parameter((nV * n, n), name="C")          # constant part per vertex (M_a, fixed N)
         I = np.eye(n)
-        radius_mode = normalization == "radius"
-        if radius_mode:
-            self.t = cp.Variable(name="t")
-            DL = np.diag(sc.s ** 2) / sc.w
-            DP = np.diag(sc.s ** 2)
-            scale = max(DL.max(), DP.max())
-            DL, DP = DL / scale, DP / scale
-            self._tscale = scale
         cons = []
         self.Qv = []
         for v in range(nV):
@@ -385,29 +391,28 @@ class LMIProblem:
                     Lv = Lv + (self.Om2[v, :] @ self.lamv) * I
             self.Qv.append(Q)
             Lv = Lv + self.C[v * n:(v + 1) * n, :]
-            cons.append((-(Lv + self.t * DL) if radius_mode else -Lv) >> 0)
+            cons.append(-Lv >> 0)
         for Q in (self.Qv if positivity == "all" else self.Qv[:1]):
-            cons.append((Q - self.t * DP) >> 0 if radius_mode else Q >> 0)
+            cons.append(Q >> 0)
         if not quadratic:  # (15) / (26), (27)
-            tm = (self.t * DL) if (radius_mode and self.relax_mode != "none") else 0
             for i in range(K):
                 Ci = sc.Ai[i].T @ self.Pv[i + 1] + self.Pv[i + 1] @ sc.Ai[i]
                 if self.relax_mode == "full":
                     Ci = Ci + self.Nv[i]
-                    cons.append(self.Nv[i] - tm >> 0)
+                    cons.append(self.Nv[i] >> 0)
                 elif self.relax_mode == "scalar":
                     Ci = Ci + self.lamv[i] * I
                 elif self.relax_mode == "fixed":
                     Ci = Ci + self.lam[i] * (np.diag(sc.s ** 2) / sc.w)
-                cons.append(Ci - tm >> 0)
-        if radius_mode:
-            # ‖physical decision vector‖_F ≤ R, in units of R: P_phys/R = T⁻¹ P̂ T⁻¹
+                cons.append(Ci >> 0)
+        if normalization == "radius":
+            # the smallest decision vector, measured as LMI Lab measures it: ‖(P0…PK, N1…NK)‖_F
+            # in physical coordinates (P_phys = T⁻¹ P̃ T⁻¹, N_phys = ω_t T⁻¹ Ñ T⁻¹)
             Wm = 1.0 / np.outer(sc.s, sc.s)
             blocks = [cp.multiply(Wm, p) for p in self.Pv] + [cp.multiply(Wm * sc.w, q) for q in self.Nv]
             if self.lamv is not None:
                 blocks.append(cp.reshape(self.lamv * (sc.w * np.linalg.norm(1.0 / sc.s ** 2)), (K, 1), order="F"))
-            cons.append(cp.norm(cp.vstack([cp.vec(b, order="F") for b in blocks]), 2) <= 1.0)
-            obj = cp.Maximize(self.t)
+            obj = cp.Minimize(cp.norm(cp.vstack([cp.vec(b, order="F") for b in blocks]), 2))
         elif normalization == "min_trace":
             obj = cp.Minimize(cp.trace(self.Pv[0]))
         else:
@@ -446,16 +451,14 @@ class LMIProblem:
                                time.perf_counter() - t0, method, lo, up,
                                message=f"A(ω) is not Hurwitz at the vertex ω={V[bad]}: no P can exist")
         Mt = sc.to_scaled(M, time=True)
-        if self.normalization == "radius":
-            cscale = self.radius
-            Mpar = Mt / cscale
+        if self.with_Ma:
+            # strictness of (19)/(25): L + M_a ⪯ −ε‖M̃_a‖I in scaled units; the problem is solved
+            # for M̃_a/‖M̃_a‖ and the answer scaled back (homogeneity), so ε is relative
+            cscale = float(np.linalg.norm(Mt, 2))
+            Mpar = Mt / cscale + _EPS_MA * np.eye(n)
         else:
-            if self.with_Ma:
-                cscale = float(np.linalg.norm(Mt, 2))
-                Mpar = (1 + _EPS_MA) * Mt / cscale
-            else:
-                cscale = 1.0
-                Mpar = np.eye(n)       # (14) strict: L(ω) ⪯ −I in scaled units
+            cscale = 1.0
+            Mpar = np.eye(n)       # (14) strict: L(ω) ⪯ −I in scaled units
         self._set(lo, up, Mpar)
         tried, last_msg = [], ""
         solver_time = float("nan")
@@ -493,25 +496,347 @@ class LMIProblem:
                 Pphys = Pphys[0]
             chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
             elapsed = time.perf_counter() - t0
-            if self.normalization == "radius" and self.t.value is not None and self.t.value * self._tscale < 0:
-                tval = float(self.t.value) * self._tscale * self.radius
-                if chk.margin > margin_tol:   # the solver says no, the matrices say yes: trust neither
-                    return Certificate("inconclusive", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
-                                       f"best margin t={tval:.3g} < 0 but the check passed", solver_time, chk)
-                if tval < -1e-6 * self.radius * 1e-6 or chk.margin < -1e-6:
-                    return Certificate("infeasible", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
-                                       f"the largest margin within radius R={self.radius:g} is t={tval:.3g} < 0",
-                                       solver_time, chk, tval)
-                return Certificate("inconclusive", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
-                                   f"margin t={tval:.3g} too close to 0 to decide", solver_time, chk, tval)
+            note = "the numpy check of every LMI passed"
+            if self.normalization == "radius":
+                # the problem found the smallest decision vector; LMI Lab's test is whether any
+                # feasible point lies within the radius R
+                rho = float(self.problem.value) * cscale
+                if rho > self.radius * (1 + 1e-3):
+                    return Certificate("infeasible", None, float("nan"), name, elapsed, method, lo, up, None,
+                                       f"the smallest P satisfying the LMIs has norm {rho:.4g} > radius "
+                                       f"R={self.radius:g}", solver_time, chk, rho)
+                if rho > self.radius * (1 - 1e-3):
+                    return Certificate("inconclusive", None, float("nan"), name, elapsed, method, lo, up, None,
+                                       f"the smallest P has norm {rho:.4g}, too close to R={self.radius:g}",
+                                       solver_time, chk, rho)
+                # represent the design by the largest P within the radius (scaling up keeps every LMI)
+                grow = self.radius / rho
+                Pphys = Pphys * grow
+                Nphys = None if Nphys is None else Nphys * grow
+                chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
+                note += f"; smallest norm {rho:.4g}, P scaled out to the radius R={self.radius:g}"
             if chk.margin > margin_tol:
                 return Certificate("certified", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
-                                   "the numpy check of every LMI passed", solver_time, chk,
+                                   note, solver_time, chk,
                                    float(self.problem.value))
             last_msg = f"{name} returned a point whose numpy check margin is {chk.margin:.3g}"
             break  # a solved but uncertifiable point is not solver trouble: don't retry
         return Certificate("inconclusive", None, float("nan"), "+".join(tried), time.perf_counter() - t0, method,
                            lo, up, message=last_msg, solver_time=solver_time)
+
+
+# ----------------------------------------------------------------------------- the conic backend
+def _svec_layout(n: int):
+    """Clarabel's PSDTriangle layout: upper triangle, column by column, off-diagonals × √2."""
+    rows, cols = [], []
+    for j in range(n):
+        for i in range(j + 1):
+            rows.append(i)
+            cols.append(j)
+    rows, cols = np.array(rows), np.array(cols)
+    weight = np.where(rows == cols, 1.0, np.sqrt(2.0))
+    basis = np.zeros((rows.size, n, n))          # E_k: 1 at (r, c) and (c, r)
+    basis[np.arange(rows.size), rows, cols] = 1.0
+    basis[np.arange(rows.size), cols, rows] = 1.0
+    return rows, cols, weight, basis
+
+
+class LMIProblem:
+    """The LMIs (13)-(15) / (19) / (25)-(27) assembled for Clarabel directly, structure built once.
+
+    The decision vector holds the scaled P̃_0 … P̃_K (and Ñ_i, λ_i) in the symmetric
+    basis E_k; every LMI F(x) = F_0 + Σ x_k F_k ⪰ 0 becomes the cone constraint
+    s = b − A x ∈ PSD with b = svec F_0, A = −[svec F_k]. Everything that does not
+    depend on the box (the basis products Ã_iᵀE_k + E_kÃ_i, the multi-convexity rows,
+    the norm of the radius normalisation) is computed in ``__init__``; a re-solve for
+    new bounds or M_a only contracts these with the vertex coordinates (a few
+    milliseconds of numpy) and calls the solver. Compared with a cvxpy problem with
+    Parameters (DPP), this skips the per-solve canonicalisation and gives us the conic
+    data, which the independent check of an infeasibility certificate needs.
+
+    Parameters
+    ----------
+    system : AffineSystem
+    quadratic : bool
+        One P (quadratic stability) instead of P(θ) affine.
+    relax : bool, "scalar" or array of K λ_i (see module docstring)
+    normalization : {"min_trace", "plain", "radius"}
+    radius : float
+        Feasibility radius R for ``"radius"`` (physical units of P).
+    with_Ma : bool
+        Whether the LMIs carry M_a (19)/(25).
+    positivity : {"one", "all"}
+        Impose (13) at one vertex (enough, see module docstring) or at all 2^K.
+    """
+
+    def __init__(self, system: AffineSystem, quadratic=False, relax=True, normalization="min_trace",
+                 radius=1e9, with_Ma=False, positivity="one"):
+        if normalization not in NORMALIZATIONS:
+            raise ValueError(f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}")
+        if positivity not in ("one", "all"):
+            raise ValueError(f"positivity must be 'one' or 'all', got {positivity!r}")
+        if not (np.isfinite(radius) and radius > 0):
+            raise ValueError(f"radius must be a positive number, got {radius}")
+        self.system, self.quadratic, self.normalization = system, bool(quadratic), normalization
+        self.radius, self.with_Ma, self.positivity = float(radius), bool(with_Ma), positivity
+        K, n = system.K, system.n
+        self.relax_mode, self.lam = ("none", None) if quadratic else _relax_mode(relax, K)
+        self.sc = sc = _scaling(system)
+        self.nP = 1 if quadratic else K + 1
+        self.nN = K if self.relax_mode == "full" else 0
+        self.nL = K if self.relax_mode == "scalar" else 0
+        self.nV = 2 ** K
+        self._rows, self._cols, self._w, E = _svec_layout(n)
+        m = self.m = self._rows.size
+        self.nx = (self.nP + self.nN) * m + self.nL + (1 if normalization == "radius" else 0)
+        # Ã_iᵀE_k + E_kÃ_i for i = 0 (Ã_0) … K, in svec: shape (K+1, m basis, m rows)
+        Aall = np.concatenate([sc.A0[None], sc.Ai])
+        AE = np.einsum("iba,kbc->ikac", Aall, E)
+        self._AE = self._svec(AE + np.swapaxes(AE, -1, -2))
+        self._I = self._svec(np.eye(n))
+        self._Esv = self._svec(E)                         # (m basis, m rows) = diag(w)
+        self._D = np.diag(sc.s ** 2) / sc.w               # I in physical units, scaled
+        self._static = self._static_rows()
+        self._q = np.zeros(self.nx)
+        if normalization == "min_trace":
+            self._q[:m] = (self._rows == self._cols).astype(float)   # trace P̃0
+        elif normalization == "radius":
+            self._q[-1] = 1.0
+
+    # ..................................................................... assembly
+    def _svec(self, X):
+        return X[..., self._rows, self._cols] * self._w
+
+    def _smat(self, v):
+        n = self.system.n
+        X = np.zeros(v.shape[:-1] + (n, n))
+        X[..., self._rows, self._cols] = v / self._w
+        return X + np.swapaxes(np.triu(X, 1), -1, -2)
+
+    def _block(self, j):
+        """Column slice of P̃_j (j = 0 … nP−1), Ñ_i (j = nP + i−1) in x."""
+        return slice(j * self.m, (j + 1) * self.m)
+
+    def _static_rows(self):
+        """Rows that do not depend on the box: (15)/(26), (27), λ ≥ 0, the radius cone."""
+        K, m, sc = self.system.K, self.m, self.sc
+        A, b, cones = [], [], []
+        if not self.quadratic:
+            for i in range(K):
+                Ai = np.zeros((m, self.nx))
+                Ai[:, self._block(i + 1)] = -self._AE[i + 1].T
+                bi = np.zeros(m)
+                if self.relax_mode == "full":
+                    Ai[:, self._block(self.nP + i)] = -self._Esv.T
+                elif self.relax_mode == "scalar":
+                    Ai[:, (self.nP + self.nN) * m + i] = -self._I
+                elif self.relax_mode == "fixed":
+                    bi = self.lam[i] * self._svec(self._D)   # divided by the M_a scale at solve time
+                A.append(Ai); b.append(bi); cones.append(("psd", m))
+                if self.relax_mode == "full":
+                    Ni = np.zeros((m, self.nx)); Ni[:, self._block(self.nP + i)] = -self._Esv.T
+                    A.append(Ni); b.append(np.zeros(m)); cones.append(("psd", m))
+            if self.relax_mode == "scalar":
+                Al = np.zeros((K, self.nx)); Al[:, (self.nP + self.nN) * m + np.arange(K)] = -np.eye(K)
+                A.append(Al); b.append(np.zeros(K)); cones.append(("nonneg", K))
+        if self.normalization == "radius":
+            # ‖decision vector in physical units‖₂ ≤ t: P_phys = T⁻¹P̃T⁻¹, N_phys = ω_t T⁻¹ÑT⁻¹
+            wphys = 1.0 / (sc.s[self._rows] * sc.s[self._cols]) * np.where(self._rows == self._cols, 1.0, np.sqrt(2.0))
+            G = np.zeros((1 + self.nx - 1, self.nx))
+            G[0, -1] = -1.0
+            for j in range(self.nP):
+                G[1 + j * m + np.arange(m), j * m + np.arange(m)] = -wphys
+            for i in range(self.nN):
+                jj = self.nP + i
+                G[1 + jj * m + np.arange(m), jj * m + np.arange(m)] = -wphys * sc.w
+            if self.nL:
+                off = (self.nP + self.nN) * m
+                G[1 + off + np.arange(K), off + np.arange(K)] = -sc.w * np.linalg.norm(1.0 / sc.s ** 2)
+            A.append(G); b.append(np.zeros(G.shape[0])); cones.append(("soc", G.shape[0]))
+        return A, b, cones
+
+    def _assemble(self, V, Cv, cscale=1.0):
+        """(A, b, cones) for vertices V (nV, K) and constant parts Cv (nV, n, n) of the vertex LMIs."""
+        K, m, nV = self.system.K, self.m, V.shape[0]
+        W = np.concatenate([np.ones((nV, 1)), V], axis=1)                  # (nV, K+1): 1, ω_1 … ω_K
+        # L_v(P̃_j) = ω_vj Σ_i ω_vi (Ã_iᵀE + EÃ_i): the vertex's Ã(ω)ᵀE + EÃ(ω), times ω_vj
+        AEv = np.einsum("vi,ikr->vkr", W, self._AE)                         # (nV, m basis, m rows)
+        Av = np.zeros((nV, m, self.nx))
+        if self.quadratic:
+            Av[:, :, :m] = np.swapaxes(AEv, 1, 2)
+        else:
+            Av[:, :, :self.nP * m] = np.einsum("vj,vkr->vrjk", W, AEv).reshape(nV, m, self.nP * m)
+        if self.relax_mode == "full":
+            Av[:, :, self.nP * m:(self.nP + K) * m] = np.einsum("vi,kr->vrik", V ** 2, self._Esv).reshape(nV, m, K * m)
+        elif self.relax_mode == "scalar":
+            Av[:, :, (self.nP + self.nN) * m:(self.nP + self.nN) * m + K] = (V ** 2)[:, None, :] * self._I[None, :, None]
+        A = [Av.reshape(nV * m, self.nx)]                                   # s = −C − L(x) ⪰ 0
+        b = [(-self._svec(Cv)).reshape(-1)]
+        cones = [("psd", m)] * nV
+        pos = range(nV) if self.positivity == "all" else range(1)
+        for v in pos:                                                       # s = P̃(ω_v) ⪰ 0
+            Ap = np.zeros((m, self.nx))
+            for j in range(self.nP):
+                Ap[:, self._block(j)] = -W[v, j] * self._Esv.T
+            A.append(Ap); b.append(np.zeros(m)); cones.append(("psd", m))
+        sA, sb, sc_ = self._static
+        return np.vstack(A + sA), np.concatenate(b + [x / cscale for x in sb]), cones + sc_
+
+    def _clarabel(self, A, b, cones, settings):
+        import clarabel
+        import scipy.sparse as sp
+        ccones = []
+        for kind, dim in cones:
+            if kind == "psd":
+                ccones.append(clarabel.PSDTriangleConeT(self.system.n))
+            elif kind == "nonneg":
+                ccones.append(clarabel.NonnegativeConeT(dim))
+            else:
+                ccones.append(clarabel.SecondOrderConeT(dim))
+        st = clarabel.DefaultSettings()
+        st.verbose = False
+        for k, v in settings.items():
+            setattr(st, k, v)
+        solver = clarabel.DefaultSolver(sp.csc_matrix((self.nx, self.nx)), self._q, sp.csc_matrix(A), b, ccones, st)
+        return solver.solve()
+
+    def _dual_certificate_ok(self, A, b, cones, z):
+        """Independent check of a Farkas certificate z: Aᵀz = 0, bᵀz < 0, z in the dual cone.
+
+        z is first projected onto null(Aᵀ) (least squares), so the identity zᵀs = bᵀz holds
+        for every s = b − Ax; then each block must lie in its (self-dual) cone up to rounding.
+        Returns (ok, message).
+        """
+        z = np.asarray(z, dtype=float)
+        if not np.all(np.isfinite(z)) or not np.any(z):
+            return False, "no usable infeasibility certificate"
+        z = z / np.linalg.norm(z)
+        z = z - A @ np.linalg.lstsq(A, z, rcond=None)[0]       # the part of z in null(Aᵀ)
+        gap = float(b @ z)
+        worst, off = 0.0, 0
+        for kind, dim in cones:
+            blk = z[off:off + dim]; off += dim
+            if kind == "psd":
+                worst = min(worst, float(np.linalg.eigvalsh(self._smat(blk)).min()))
+            elif kind == "nonneg":
+                worst = min(worst, float(blk.min()))
+            else:
+                worst = min(worst, float(blk[0] - np.linalg.norm(blk[1:])))
+        scale = float(np.linalg.norm(b)) or 1.0
+        ok = gap < -1e-7 * scale and worst > -1e-10
+        return ok, f"Farkas certificate: bᵀz = {gap:.3g}, worst cone eigenvalue {worst:.3g}"
+
+    # ..................................................................... solve
+    def solve(self, lower, upper, Ma=None, solver="CLARABEL", fallback=None, margin_tol=MARGIN_TOL,
+              **settings) -> Certificate:
+        """Solve for the box [lower, upper] (and M_a) and return a checked :class:`Certificate`.
+
+        ``settings`` are Clarabel settings (e.g. ``max_iter``, ``tol_gap_rel``). ``solver`` must
+        be "CLARABEL" and ``fallback`` is accepted for compatibility with
+        :class:`CvxpyLMIProblem` and ignored: trouble gives "inconclusive".
+        """
+        if str(solver).upper() != "CLARABEL":
+            raise ValueError(f"solver must be 'CLARABEL' for the direct formulation, got {solver!r}")
+        system, sc, n, K = self.system, self.sc, self.system.n, self.system.K
+        lo, up = check_box(lower, upper, K)
+        M = check_Ma(Ma, n)
+        if self.with_Ma != bool(np.any(M)):
+            raise ValueError(f"this problem was built with_Ma={self.with_Ma} but Ma={Ma!r}")
+        method = ("quadratic" if self.quadratic else
+                  {"none": "aqs", "full": "aqs-relaxed", "scalar": "aqs-relaxed(λI)",
+                   "fixed": "aqs-relaxed(fixed λI)"}[self.relax_mode])
+        method += (" +Ma" if self.with_Ma else "") + f" [{self.normalization}]"
+        t0 = time.perf_counter()
+        V = system.vertices(lo, up)
+        bad = _unstable_vertex(system, V)
+        if bad is not None:
+            return Certificate("infeasible", None, float("nan"), "eigenvalue pre-check",
+                               time.perf_counter() - t0, method, lo, up,
+                               message=f"A(ω) is not Hurwitz at the vertex ω={V[bad]}: no P can exist")
+        Mt = sc.to_scaled(M, time=True)
+        if self.with_Ma:
+            # strictness of (19)/(25): L + M̃_a ⪯ −ε‖M̃_a‖I; solved for M̃_a/‖M̃_a‖ and scaled back
+            cscale = float(np.linalg.norm(Mt, 2))
+            Cbase = Mt / cscale + _EPS_MA * np.eye(n)
+        else:
+            cscale, Cbase = 1.0, np.eye(n)          # (14) strict: L(ω) ⪯ −I in scaled units
+        Cv = np.broadcast_to(Cbase, (V.shape[0], n, n)).copy()
+        if self.relax_mode == "fixed":
+            Cv = Cv + (V ** 2 @ self.lam)[:, None, None] * self._D[None] / cscale
+        A, b, cones = self._assemble(V, Cv, cscale)
+        sol, tries = None, []
+        # faer (supernodal) is 2-3x faster here; qdldl is the second opinion after numerical trouble
+        for linear in ("faer", "qdldl"):
+            opts = {"direct_solve_method": linear, "max_threads": 1}
+            opts.update(settings)
+            try:
+                sol = self._clarabel(A, b, cones, opts)
+            except Exception as exc:  # a solver crash is solver trouble, never a verdict
+                tries.append(f"{linear}: {exc}")
+                continue
+            tries.append(f"{linear}: {sol.status}")
+            if str(sol.status) in ("Solved", "AlmostSolved", "PrimalInfeasible"):
+                break
+        if sol is None:
+            return Certificate("inconclusive", None, float("nan"), "CLARABEL", time.perf_counter() - t0, method,
+                               lo, up, message="Clarabel failed: " + "; ".join(tries))
+        status = str(sol.status)
+        solver_time = float(sol.solve_time)
+        elapsed = time.perf_counter() - t0
+        if status == "PrimalInfeasible":
+            ok, msg = self._dual_certificate_ok(A, b, cones, np.array(sol.z))
+            if ok:
+                return Certificate("infeasible", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
+                                   message="the solver's infeasibility certificate passed the numpy check (" + msg + ")",
+                                   solver_time=solver_time)
+            return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
+                               message="the solver reports infeasibility but its certificate fails our check ("
+                               + msg + ")", solver_time=solver_time)
+        if status not in ("Solved", "AlmostSolved"):
+            return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
+                               message="Clarabel returned " + "; ".join(tries), solver_time=solver_time)
+        x = np.array(sol.x)
+        m = self.m
+        P = np.array([self._smat(x[self._block(j)] * self._w) for j in range(self.nP)]) * cscale
+        N = None
+        if self.relax_mode == "full":
+            N = np.array([self._smat(x[self._block(self.nP + i)] * self._w) for i in range(K)]) * cscale
+        elif self.relax_mode == "scalar":
+            lam = np.maximum(x[(self.nP + self.nN) * m:(self.nP + self.nN) * m + K], 0)
+            N = lam[:, None, None] * np.eye(n)[None] * cscale
+        elif self.relax_mode == "fixed":
+            N = self.lam[:, None, None] * self._D[None]
+        Pphys = sc.to_physical(P)
+        Nphys = None if N is None else sc.to_physical(N, time=True)
+        if self.quadratic:
+            Pphys = Pphys[0]
+        chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
+        note = "the numpy check of every LMI passed"
+        objective = float(sol.obj_val) * cscale
+        if self.normalization == "radius":
+            # the smallest decision vector satisfying the LMIs; LMI Lab's test is whether a
+            # feasible point lies within the feasibility radius R
+            rho = objective
+            if rho > self.radius * (1 + 1e-3):
+                return Certificate("infeasible", None, float("nan"), "CLARABEL", elapsed, method, lo, up, None,
+                                   f"the smallest P satisfying the LMIs has norm {rho:.4g} > radius "
+                                   f"R={self.radius:g}", solver_time, chk, rho)
+            if rho > self.radius * (1 - 1e-3):
+                return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up, None,
+                                   f"the smallest P has norm {rho:.4g}, too close to R={self.radius:g}",
+                                   solver_time, chk, rho)
+            # represent the design by the largest P within the radius (scaling up keeps every LMI)
+            grow = self.radius / rho
+            Pphys = Pphys * grow
+            Nphys = None if Nphys is None else Nphys * grow
+            chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
+            note += f"; smallest norm {rho:.4g}, P scaled out to the radius R={self.radius:g}"
+        if chk.margin > margin_tol:
+            return Certificate("certified", Pphys, chk.margin, "CLARABEL", elapsed, method, lo, up, Nphys,
+                               note, solver_time, chk, objective)
+        return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
+                           message=f"Clarabel ({status}) returned a point whose numpy check margin is "
+                           f"{chk.margin:.3g}", solver_time=solver_time, check=chk)
 
 
 @lru_cache(maxsize=32)

@@ -120,3 +120,17 @@ def test_obviously_unstable_system_is_never_certified(shift, r):
     sys = AffineSystem(A0, Ai, np.ones(2), np.zeros(2))
     assert aqs(sys, -r, r).status != "certified"
     assert quadratic_stability(sys, -r, r).status != "certified"
+
+
+def test_an_infeasibility_claim_needs_a_certificate_that_passes_our_check():
+    """A made-up dual vector must not pass as a proof of infeasibility."""
+    from robsat_lib.stability import get_problem
+    s = three_story()
+    prob = get_problem(s, quadratic=True)
+    V = s.vertices(-0.4, 0.4)
+    A, b, cones = prob._assemble(V, np.broadcast_to(np.eye(s.n), (V.shape[0], s.n, s.n)).copy())
+    rng = np.random.default_rng(0)
+    ok, _ = prob._dual_certificate_ok(A, b, cones, rng.normal(size=b.size))
+    assert not ok
+    cert = quadratic_stability(s, -0.4, 0.4)
+    assert cert.status == "infeasible" and "passed the numpy check" in cert.message
