@@ -10,7 +10,7 @@ unless stated:
 (c) a setting seen before: cache hit, redraw only.
 
 The naive baseline is a callback without any of the lab's machinery: on every change it builds a
-fresh cvxpy problem of the same LMIs (``stability.LMIProblem``: build + canonicalise + solve),
+fresh cvxpy problem of the same LMIs (``stability.CvxpyLMIProblem``: build + canonicalise + solve),
 computes δ_max and runs the three simulations. Both run in this process, one after the other.
 The lab's design cache on disk is bypassed (its designer solves every time) so (b) measures a
 real solve. Browser rendering is not included (see tests/test_browser_lab.py for the page).
@@ -28,7 +28,10 @@ import time
 import numpy as np
 
 from robsat_lib import lab as L
-from robsat_lib.stability import LMIProblem
+try:   # the naive baseline is a cvxpy problem built from scratch; LMIProblem is the engine's own
+    from robsat_lib.stability import CvxpyLMIProblem as FreshProblem
+except ImportError:   # older engine: LMIProblem was the cvxpy one
+    from robsat_lib.stability import LMIProblem as FreshProblem
 
 
 def solving_designer(system, theta_e, Ma, normalization):
@@ -39,7 +42,7 @@ def solving_designer(system, theta_e, Ma, normalization):
 def naive_update(lab, theta, theta_e, Ma, normalization="min_trace"):
     """A cache-free callback: fresh cvxpy build + solve, exact δ_max, three simulations."""
     system = lab.system
-    prob = LMIProblem(system, relax=True, normalization=normalization, with_Ma=True)
+    prob = FreshProblem(system, relax=True, normalization=normalization, with_Ma=True)
     cert = prob.solve(-theta_e, theta_e, Ma=np.diag(Ma))
     motion = lab._motion("chopra")
     runs = [L._run(system, None, motion, np.asarray(theta), lab.u_max, lab.h),
