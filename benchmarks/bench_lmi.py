@@ -1,8 +1,14 @@
-"""Benchmark: Theorem 1 (K = 6, 64 vertices) re-solved on the compiled problem vs a fresh naive cvxpy problem.
+"""Benchmark: Theorem 1 (K = 6, 64 vertices, the paper's M_a on |θ_i| ≤ 0.4), three ways, one run.
 
+1. the library: conic data assembled once per structure, Clarabel called directly (``theorem1``);
+2. the same LMIs as a cvxpy problem with Parameters, compiled once and re-solved (``CvxpyLMIProblem``);
+3. the straightforward code: a fresh cvxpy problem in physical units built and solved each time.
+
+Each re-solve uses a slightly different box, so nothing is reused but the structure.
 Run: .venv/bin/python benchmarks/bench_lmi.py [repeats]
-Prints medians (s) and the ratio, both measured in this run, and Clarabel's own solve time.
 """
+import os
+import platform
 import statistics
 import sys
 import time
@@ -11,10 +17,11 @@ import cvxpy as cp
 import numpy as np
 
 from robsat_lib import three_story, theorem1, PAPER_MA
+from robsat_lib.stability import CvxpyLMIProblem
 
 
 def naive(system, lo, up, Ma):
-    """Fresh problem each time, physical coordinates, (13) at every vertex, (25)-(27): the straightforward code."""
+    """Fresh problem each time, physical coordinates, (13) at every vertex, (25)-(27)."""
     n, K = system.n, system.K
     P = [cp.Variable((n, n), symmetric=True) for _ in range(K + 1)]
     N = [cp.Variable((n, n), symmetric=True) for _ in range(K)]
@@ -33,22 +40,40 @@ def naive(system, lo, up, Ma):
     return prob.status
 
 
-def main(repeats=5):
-    s = three_story()
-    theorem1(s, -0.4, 0.4, PAPER_MA)  # compile once
-    fast, clar = [], []
+def timed(f, repeats):
+    out = []
     for k in range(repeats):
-        e = 0.4 - 0.01 * k
-        t = time.perf_counter(); d = theorem1(s, -e, e, PAPER_MA); fast.append(time.perf_counter() - t)
-        clar.append(d.certificate.solver_time)
-    slow = []
-    for k in range(max(2, repeats // 2)):
-        t = time.perf_counter(); st = naive(s, -0.4, 0.4, PAPER_MA); slow.append(time.perf_counter() - t)
-    mf, ms = statistics.median(fast), statistics.median(slow)
-    print(f"theorem1 re-solve (compiled, K=6): median {mf:.3f} s   Clarabel's own solve time median {statistics.median(clar):.3f} s")
-    print(f"naive fresh cvxpy build+solve:     median {ms:.3f} s   (last status {st})")
-    print(f"ratio naive / compiled:            {ms / mf:.2f}x")
+        t = time.perf_counter()
+        r = f(0.4 - 0.005 * k)
+        out.append((time.perf_counter() - t, r))
+    return [t for t, _ in out], [r for _, r in out]
+
+
+def main(repeats=7):
+    s = three_story()
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}")
+    for relax in (False, True):
+        theorem1(s, -0.4, 0.4, PAPER_MA, relax=relax)  # structure built once (excluded)
+        fast, designs = timed(lambda e: theorem1(s, -e, e, PAPER_MA, relax=relax), repeats)
+        status = {d.status for d in designs}
+        clar = statistics.median(d.certificate.solver_time for d in designs)
+        t0 = time.perf_counter()
+        cvx = CvxpyLMIProblem(s, relax=relax, with_Ma=True)
+        t_compile = time.perf_counter() - t0
+        cvx.solve(-0.4, 0.4, PAPER_MA)  # first solve canonicalises (excluded)
+        mid, _ = timed(lambda e: cvx.solve(-e, e, PAPER_MA, fallback=None), max(3, repeats // 2))
+        label = "(25)-(27), N_i free" if relax else "(13), (15), (19)"
+        mf, mm = statistics.median(fast), statistics.median(mid)
+        print(f"\nTheorem 1, {label}:")
+        print(f"  library re-solve (direct Clarabel): median {mf:.3f} s, Clarabel's own {clar:.3f} s, statuses {status}")
+        print(f"  cvxpy Parameters, compiled once:    median {mm:.3f} s (build {t_compile:.2f} s excluded)")
+        if relax:
+            slow, st = timed(lambda e: naive(s, -e, e, PAPER_MA), 2)
+            ms = statistics.median(slow)
+            print(f"  naive fresh cvxpy build + solve:    median {ms:.3f} s (statuses {set(st)})")
+            print(f"  ratio naive / library:              {ms / mf:.1f}x")
+        print(f"  ratio compiled cvxpy / library:     {mm / mf:.1f}x")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 5)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 7)

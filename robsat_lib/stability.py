@@ -68,7 +68,11 @@ __all__ = [
 ]
 
 NORMALIZATIONS = ("min_trace", "plain", "radius")
-MARGIN_TOL = 1e-9          # smallest normalised margin we accept as a proof
+# Smallest normalised margin accepted as a proof. Each margin is an eigenvalue divided by
+# the size of its own matrix; numpy's symmetric eigenvalues (and forming AᵀP + PA) are
+# accurate to a few ulps of that size (≈ n·2.2e-16 ≈ 1e-15 for n = 6), so 1e-12 keeps a
+# safety factor of about a thousand above rounding.
+MARGIN_TOL = 1e-12
 _EPS_MA = 1e-3             # strict (19)/(25): L + M̃_a ⪯ −_EPS_MA·‖M̃_a‖·I in scaled units
 
 
@@ -300,9 +304,9 @@ def check_certificate(system: AffineSystem, lower, upper, P, N=None, Ma=None) ->
         L = L + np.tensordot(V ** 2, Nt, axes=1)
         size = size + (V ** 2) @ np.linalg.norm(Nt, 2, axis=(1, 2))
     lmax = np.linalg.eigvalsh(L)[:, -1]
-    bound = float(np.max(lmax)) + allowance
-    scale = float(np.max(size)) or 1.0
-    lyap = -bound / scale
+    # each vertex against its own size: rounding in forming and diagonalising L(ω) is a
+    # few ulps of that size, so this is the margin that floating point can vouch for
+    lyap = float(np.min(-(lmax + allowance) / np.maximum(size, 1e-300)))
     eq = np.linalg.eigvalsh(_sym(Qv))
     pos = float(np.min(eq[:, 0] / np.maximum(np.abs(eq[:, -1]), 1e-300)))
     return CheckResult(margin=min(lyap, pos), lyapunov_margin=lyap, positivity_margin=pos,
@@ -956,7 +960,7 @@ class BoxSearch:
 
 def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=None,
                 normalization="min_trace", radius=1e9, upper_bracket=(0.01, 1000.0), rtol=1e-2,
-                max_steps=40, progress=True, desc=None, **kw) -> BoxSearch:
+                max_steps=40, progress=True, desc=None, grid_points=7, **kw) -> BoxSearch:
     """The largest certified upper bound θ̄ (same for every θ_i) with θ̲ fixed, by bisection.
 
     Parameters
@@ -968,8 +972,10 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
     relax, Ma, normalization, radius
         As in :func:`aqs` (M_a = μ_a I gives Table 1's rows).
     upper_bracket : (float, float)
-        θ̄ is searched in this interval; the upper end is tried first. Bisection is
-        geometric on θ̄ − θ̲.
+        θ̄ is searched in this interval: first on ``grid_points`` values spaced geometrically
+        in θ̄ − θ̲, from the top down, then by geometric bisection between the largest
+        certified grid value and the one above it (numerical trouble can make a box fail
+        while a larger one passes, so the grid comes first).
     rtol : float
         Stop when the bracket's relative width is below ``rtol``.
     progress : bool
@@ -1003,17 +1009,26 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
     t0 = time.perf_counter()
     steps = []
     best, best_cert = float("nan"), None
-    n_est = int(np.ceil(np.log2(np.log((hi_b - lower) / (lo_b - lower)) / np.log1p(rtol)))) + 2
+    # A coarse geometric grid first, from the top down: a numerically hard box can fail while
+    # a larger one passes, so a plain bisection from the bracket's ends is not reliable.
+    span = lambda u: u - lower
+    grid = lower + span(lo_b) * (span(hi_b) / span(lo_b)) ** np.linspace(1, 0, int(grid_points))
+    n_est = len(grid) + int(np.ceil(np.log2(max(np.log(grid[0] - lower) - np.log(grid[1] - lower), 1e-12)
+                                             / np.log1p(rtol)))) + 1
     bar = tqdm(total=n_est, desc=desc or f"largest box ({method})", disable=not progress, leave=False)
     try:
-        c = verdict(hi_b); steps.append((hi_b, c.status)); bar.update()
-        if c.certified:
-            return BoxSearch(hi_b, float(lower), c, tuple(steps), c.method, time.perf_counter() - t0)
-        c = verdict(lo_b); steps.append((lo_b, c.status)); bar.update()
-        if not c.certified:
-            return BoxSearch(float("nan"), float(lower), None, tuple(steps), c.method, time.perf_counter() - t0)
-        best, best_cert = lo_b, c
-        a, b = lo_b, hi_b
+        above = None
+        for k, ub in enumerate(grid):
+            c = verdict(float(ub)); steps.append((float(ub), c.status)); bar.update()
+            if c.certified:
+                best, best_cert = float(ub), c
+                above = grid[k - 1] if k else None
+                break
+        if best_cert is None or above is None:
+            bar.close()
+            return BoxSearch(best, float(lower), best_cert, tuple(steps),
+                             best_cert.method if best_cert else method, time.perf_counter() - t0)
+        a, b = best, float(above)
         for _ in range(max_steps):
             if (b - lower) / (a - lower) - 1 < rtol:
                 break
