@@ -27,7 +27,7 @@ book: $(STAMP) vendor
 	$(VENV)/bin/jupyter-book build . -W -n --keep-going
 
 unit: $(STAMP)
-	$(PY) -m pytest -q -n 2 tests --ignore=tests/test_browser.py
+	$(PY) -m pytest -q -n 2 tests --ignore=tests/test_browser.py --ignore=tests/test_browser_lab.py
 
 notebooks: $(STAMP)
 	$(PY) -m pytest -q -n 2 --dist loadscope --nbval-lax --nbval-current-env book/
@@ -38,10 +38,12 @@ chromium:
 	command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
 
 browser: $(STAMP) chromium book
-	$(PY) -m pytest -q tests/test_browser.py
+	ROBSAT_BROWSER=1 $(PY) -m pytest -q tests/test_browser.py tests/test_browser_lab.py
 
+# Unit tests and every notebook under nbval; the browser tests need a built book (make browser).
 test: $(STAMP)
-	$(PY) -m pytest -q -n 2 --dist loadscope tests book/ --nbval-lax --nbval-current-env --ignore=tests/test_browser.py
+	$(PY) -m pytest -q -n 2 --dist loadscope tests book/ --nbval-lax --nbval-current-env \
+		--ignore=tests/test_browser.py --ignore=tests/test_browser_lab.py
 
 # The lab chapter in JupyterLab on localhost; the URL it prints carries the access token.
 lab: $(STAMP)

@@ -110,31 +110,12 @@ class Design:
 
 
 def delta_max_exact(system: AffineSystem, P, Ma, lower, upper) -> float:
-    """The largest δ with M_a + δ·S(ω) ≻ 0 at every vertex ω (eq. (20)), as a generalised eigenvalue.
+    """The largest δ with M_a + δ·S(ω) ≻ 0 at every vertex ω (eq. (20)): :func:`robsat_lib.synthesis.delta_max`.
 
-    S(ω) = 2P0BBᵀP0 + Σ ω_i (P0BBᵀP_i + P_iBBᵀP0). With M_a = LLᵀ the condition is
-    I + δ·L⁻¹S(ω)L⁻ᵀ ≻ 0, i.e. δ < −1/λ_min at every vertex where λ_min < 0; +inf if none.
-
-    Parameters
-    ----------
-    P : ndarray (K+1, n, n), physical coordinates
-    Ma : ndarray (n, n) or (n,) diagonal, positive definite
-    lower, upper : float or (K,)
+    ``Ma`` may be an (n, n) matrix or its (n,) diagonal; +inf when no vertex limits δ.
     """
-    P = np.asarray(P, dtype=float)
-    M = np.asarray(Ma, dtype=float)
-    M = np.diag(M) if M.ndim == 1 else M
-    L = np.linalg.cholesky(M)
-    b = P @ system.B                                   # (K+1, n): b_j = P_j B
-    b0 = b[0]
-    V = system.vertices(lower, upper)                  # (2^K, K)
-    bw = V @ b[1:]                                     # Σ ω_i P_i B per vertex
-    S = 2 * np.outer(b0, b0)[None] + b0[None, :, None] * bw[:, None, :] + bw[:, :, None] * b0[None, None, :]
-    Li = np.linalg.inv(L)
-    St = Li[None] @ S @ Li.T[None]
-    lmin = np.linalg.eigvalsh(0.5 * (St + np.swapaxes(St, -1, -2)))[:, 0]
-    neg = lmin < 0
-    return float(np.min(-1.0 / lmin[neg])) if np.any(neg) else float("inf")
+    from .synthesis import delta_max
+    return delta_max(system, P, Ma, lower, upper)
 
 
 def theorem1_design(system: AffineSystem, theta_e: float, Ma, normalization: str = "min_trace") -> Design:

@@ -322,6 +322,20 @@ def _unstable_vertex(system, V):
     return None
 
 
+def _init_structure(prob, system, quadratic, relax, normalization, radius, with_Ma, positivity):
+    """Validate and store what defines an LMI problem's structure (shared by both formulations)."""
+    if normalization not in NORMALIZATIONS:
+        raise ValueError(f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}")
+    if positivity not in ("one", "all"):
+        raise ValueError(f"positivity must be 'one' or 'all', got {positivity!r}")
+    if not (np.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius must be a positive number, got {radius}")
+    prob.system, prob.quadratic, prob.normalization = system, bool(quadratic), normalization
+    prob.radius, prob.with_Ma, prob.positivity = float(radius), bool(with_Ma), positivity
+    prob.relax_mode, prob.lam = ("none", None) if quadratic else _relax_mode(relax, system.K)
+    prob.sc = _scaling(system)
+
+
 # ----------------------------------------------------------------------------- the cvxpy formulation
 class CvxpyLMIProblem:
     """The same LMIs as :class:`LMIProblem`, as a cvxpy problem with Parameters (DPP).
@@ -352,17 +366,8 @@ class CvxpyLMIProblem:
 
     def __init__(self, system: AffineSystem, quadratic=False, relax=True, normalization="min_trace",
                  radius=1e9, with_Ma=False, positivity="one"):
-        if normalization not in NORMALIZATIONS:
-            raise ValueError(f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}")
-        if positivity not in ("one", "all"):
-            raise ValueError(f"positivity must be 'one' or 'all', got {positivity!r}")
-        if not (np.isfinite(radius) and radius > 0):
-            raise ValueError(f"radius must be a positive number, got {radius}")
-        self.system, self.quadratic, self.normalization = system, bool(quadratic), normalization
-        self.radius, self.with_Ma, self.positivity = float(radius), bool(with_Ma), positivity
-        K, n = system.K, system.n
-        self.relax_mode, self.lam = ("none", None) if quadratic else _relax_mode(relax, K)
-        self.sc = sc = _scaling(system)
+        _init_structure(self, system, quadratic, relax, normalization, radius, with_Ma, positivity)
+        K, n, sc = system.K, system.n, self.sc
         nP = 1 if quadratic else K + 1
         nN = K if self.relax_mode == "full" else 0
         nV = 2 ** K
@@ -575,17 +580,8 @@ class LMIProblem:
 
     def __init__(self, system: AffineSystem, quadratic=False, relax=True, normalization="min_trace",
                  radius=1e9, with_Ma=False, positivity="one"):
-        if normalization not in NORMALIZATIONS:
-            raise ValueError(f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}")
-        if positivity not in ("one", "all"):
-            raise ValueError(f"positivity must be 'one' or 'all', got {positivity!r}")
-        if not (np.isfinite(radius) and radius > 0):
-            raise ValueError(f"radius must be a positive number, got {radius}")
-        self.system, self.quadratic, self.normalization = system, bool(quadratic), normalization
-        self.radius, self.with_Ma, self.positivity = float(radius), bool(with_Ma), positivity
-        K, n = system.K, system.n
-        self.relax_mode, self.lam = ("none", None) if quadratic else _relax_mode(relax, K)
-        self.sc = sc = _scaling(system)
+        _init_structure(self, system, quadratic, relax, normalization, radius, with_Ma, positivity)
+        K, n, sc = system.K, system.n, self.sc
         self.nP = 1 if quadratic else K + 1
         self.nN = K if self.relax_mode == "full" else 0
         self.nL = K if self.relax_mode == "scalar" else 0
