@@ -284,6 +284,19 @@ def table1_bounds(mu_as=(0.0, 10.0), lower: float = -0.99, upper_bracket=(1.0, 1
     return out
 
 
+@cached
+def table2_radius(mu_as=(5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.4, radius: float = 1e9) -> dict:
+    """Table 2 under LMI Lab's feasibility radius: {μ_a: (status, δ_max)} for M_a = μ_a I on |θ_i| ≤ θ_e.
+
+    Uses :func:`robsat_lib.synthesis.delta_max_table` with ``normalization="radius"``: the smallest
+    decision vector satisfying (13), (25)-(27), scaled out to the sphere of radius R.
+    """
+    from .synthesis import delta_max_table
+    rows = delta_max_table(three_story(), mus=tuple(mu_as), theta_e=theta_e, normalization="radius",
+                           radius=radius, progress=False)
+    return {float(mu): (status, float(d)) for mu, status, d in rows}
+
+
 # --- chapter 7 (numerical example) ---------------------------------------------------------
 #: The paper's design matrix of Section 5, M_a = diag(5e5, 5e5, 5e5, 5e2, 5e2, 5e2).
 EXAMPLE_MA = (5e5, 5e5, 5e5, 5e2, 5e2, 5e2)
