@@ -205,6 +205,13 @@ def test_page_renders_offline(visits, name):
         problems.append("'Traceback' text in an output cell")
     problems += [f"JavaScript error: {e}" for e in v.js_errors]
 
+    # MyST that was not parsed shows up as its source text (e.g. a directive fence whose title
+    # holds a backtick role, which CommonMark does not accept as a fence).
+    prose = page.locator("article").inner_text()
+    for raw in ("```{", ":::{", "{cite}`", "{prf:", "{exercise}", "{solution}"):
+        if raw in prose:
+            problems.append(f"unrendered MyST source {raw!r} in the page text")
+
     # Nothing needed from the network, nothing missing locally.
     problems += [f"blocked non-loopback request: {u}" for u in v.blocked]
     problems += [f"missing local file: {m}" for m in v.missing]
