@@ -6,7 +6,7 @@ peak table and the status line). Three kinds of change, each on settings not see
 unless stated:
 
 (a) a θ slider (the actual building): three simulations (no control, LQR, robust law), no solve;
-(b) θ_e or μ_a (the design): one Theorem 1 solve on the compiled cvxpy problem + one simulation;
+(b) θ_e or μ_a (the design): one Theorem 1 solve (the engine's conic problem, structure built once) + one simulation;
 (c) a setting seen before: cache hit, redraw only.
 
 The naive baseline is a callback without any of the lab's machinery: on every change it builds a
@@ -28,10 +28,7 @@ import time
 import numpy as np
 
 from robsat_lib import lab as L
-try:   # the naive baseline is a cvxpy problem built from scratch; LMIProblem is the engine's own
-    from robsat_lib.stability import CvxpyLMIProblem as FreshProblem
-except ImportError:   # older engine: LMIProblem was the cvxpy one
-    from robsat_lib.stability import LMIProblem as FreshProblem
+from robsat_lib.stability import CvxpyLMIProblem as FreshProblem   # the baseline: cvxpy from scratch
 
 
 def solving_designer(system, theta_e, Ma, normalization):
