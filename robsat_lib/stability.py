@@ -343,25 +343,10 @@ class CvxpyLMIProblem:
     Kept as the readable reference formulation and as the baseline of the benchmarks;
     :class:`LMIProblem` (Clarabel directly) is what the library uses.
 
-    Built once per structure (system, number of vertices, relaxation, normalisation,
-    whether M_a is present) and re-solved for new box bounds and M_a with :meth:`solve`.
-    Every product in the problem is parameter × variable: per vertex ω the parameter
-    H_ω = [Ã(ω)ᵀ, ω_1Ã(ω)ᵀ, …, ω_KÃ(ω)ᵀ, ½ω_1²I, …] multiplies the stacked variables
-    Z = [P̃0; …; P̃K; Ñ1; …; ÑK], so Ã(ω)ᵀP̃(ω) + Σω_i²Ñ_i/2 = H_ω Z.
-
-    Parameters
-    ----------
-    system : AffineSystem
-    quadratic : bool
-        One P (quadratic stability) instead of P(θ) affine.
-    relax : bool, "scalar" or array of K λ_i (see module docstring)
-    normalization : {"min_trace", "plain", "radius"}
-    radius : float
-        Feasibility radius R for ``"radius"`` (physical units of P).
-    with_Ma : bool
-        Whether the LMIs carry M_a (19)/(25).
-    positivity : {"one", "all"}
-        Impose (13) at one vertex (enough, see module docstring) or at all 2^K.
+    Built once per structure and re-solved for new box bounds and M_a with :meth:`solve`.
+    Every product in the problem is parameter × variable (DPP): each vertex ω has its own
+    variable Q_ω, tied to the vertex coordinates (parameters) by Q_ω = P0 + Σ ω_i P_i.
+    The parameters are those of :class:`LMIProblem`.
     """
 
     def __init__(self, system: AffineSystem, quadratic=False, relax=True, normalization="min_trace",
@@ -614,7 +599,7 @@ class LMIProblem:
         return X + np.swapaxes(np.triu(X, 1), -1, -2)
 
     def _block(self, j):
-        """Column slice of P̃_j (j = 0 … nP−1), Ñ_i (j = nP + i−1) in x."""
+        """Column slice in x of P̃_j (j = 0 … nP−1) or of Ñ_i (j = nP + i − 1)."""
         return slice(j * self.m, (j + 1) * self.m)
 
     def _static_rows(self):
@@ -642,7 +627,7 @@ class LMIProblem:
         if self.normalization == "radius":
             # ‖decision vector in physical units‖₂ ≤ t: P_phys = T⁻¹P̃T⁻¹, N_phys = ω_t T⁻¹ÑT⁻¹
             wphys = 1.0 / (sc.s[self._rows] * sc.s[self._cols]) * np.where(self._rows == self._cols, 1.0, np.sqrt(2.0))
-            G = np.zeros((1 + self.nx - 1, self.nx))
+            G = np.zeros((self.nx, self.nx))     # rows: t, then every decision entry but t
             G[0, -1] = -1.0
             for j in range(self.nP):
                 G[1 + j * m + np.arange(m), j * m + np.arange(m)] = -wphys

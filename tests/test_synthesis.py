@@ -83,3 +83,20 @@ def test_bad_Ma_raises(building, Ma, word):
 def test_controller_refuses_delta_beyond_delta_max(design):
     with pytest.raises(ValueError, match="delta"):
         design.controller(delta=2 * design.delta_max)
+
+
+def test_radius_normalisation_puts_P_on_the_sphere_and_refuses_a_too_small_radius(building):
+    """LMI Lab's feasibility radius: the design is the smallest solution scaled out to ‖(P, N)‖_F = R."""
+    R = 1e9
+    d = theorem1(building, -0.4, 0.4, 5e4, normalization="radius", radius=R)
+    assert d.status == "certified"
+    norm = np.sqrt(np.sum(d.P ** 2) + np.sum(d.certificate.N ** 2))
+    assert norm == pytest.approx(R, rel=1e-6)
+    rho = d.certificate.objective                      # the smallest norm the solver found
+    assert 0 < rho < R
+    # a radius below that smallest norm admits no solution: refused, with the reason
+    tight = theorem1(building, -0.4, 0.4, 5e4, normalization="radius", radius=0.5 * rho)
+    assert tight.status == "infeasible" and "radius" in tight.certificate.message
+    # with P pinned to the sphere, δ_max grows linearly with μ_a (homogeneity of the LMIs)
+    d_tenth = theorem1(building, -0.4, 0.4, 5e3, normalization="radius", radius=R)
+    assert d_tenth.delta_max == pytest.approx(d.delta_max / 10, rel=1e-3)
