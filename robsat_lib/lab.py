@@ -121,37 +121,21 @@ def delta_max_exact(system: AffineSystem, P, Ma, lower, upper) -> float:
 def theorem1_design(system: AffineSystem, theta_e: float, Ma, normalization: str = "min_trace") -> Design:
     """Solve Theorem 1 on the box |θ_i| ≤ θ_e with M_a = diag(Ma); never raises on solver trouble.
 
-    Uses ``robsat_lib.synthesis.theorem1`` when present (the compiled, parametrised problem),
-    and otherwise the relaxed AQS LMIs (25)-(27) with M_a of ``robsat_lib.stability`` plus
-    :func:`delta_max_exact`. Any exception becomes an "inconclusive" Design with the message.
+    Calls :func:`robsat_lib.synthesis.theorem1` (relaxed LMIs (25)-(27), exact δ_max). Any
+    exception becomes an "inconclusive" Design with the message.
     """
+    from .synthesis import theorem1
     Ma = tuple(float(m) for m in np.broadcast_to(np.asarray(Ma, dtype=float), (system.n,)))
     te = float(theta_e)
     t0 = time.perf_counter()
     try:
-        try:
-            from .synthesis import theorem1
-        except ImportError:
-            theorem1 = None
-        if theorem1 is not None:
-            d = theorem1(system, -te, te, np.diag(Ma), normalization=normalization)
-            status = str(d.status)
-            msg = str(getattr(d, "message", "") or "")
-            P = getattr(d, "P", None)
-            if status != "certified" or P is None:
-                return Design(status, te, Ma, normalization, message=msg or status,
-                              solve_time=time.perf_counter() - t0)
-            P = np.asarray(P, dtype=float)
-            dmax = float(d.delta_max)
-        else:
-            from .stability import aqs
-            c = aqs(system, -te, te, relax=True, Ma=np.diag(Ma), normalization=normalization)
-            if c.status != "certified":
-                return Design(c.status, te, Ma, normalization, message=c.message or c.status,
-                              solve_time=time.perf_counter() - t0)
-            P = np.asarray(c.P, dtype=float)
-            dmax = delta_max_exact(system, P, np.diag(Ma), -te, te)
-            msg = c.message
+        d = theorem1(system, -te, te, np.diag(Ma), normalization=normalization)
+        msg = d.certificate.message
+        if d.status != "certified":
+            return Design(d.status, te, Ma, normalization, message=msg or d.status,
+                          solve_time=time.perf_counter() - t0)
+        P = np.asarray(d.P, dtype=float)
+        dmax = float(d.delta_max)
         sw = P[0] @ system.B
         sw.setflags(write=False)
         if not (np.isfinite(dmax) and dmax > 0):
@@ -167,7 +151,7 @@ def theorem1_design(system: AffineSystem, theta_e: float, Ma, normalization: str
 
 @functools.lru_cache(maxsize=1)
 def _paper_building() -> AffineSystem:
-    """One shared instance: the LMI engine compiles its cvxpy problem once per system object."""
+    """One shared instance: the LMI engine builds its problem structure once per system object."""
     return three_story()
 
 

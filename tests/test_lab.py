@@ -131,13 +131,11 @@ def test_a_designer_that_raises_gives_an_inconclusive_message_not_a_traceback():
 
 
 def test_theorem1_design_turns_engine_exceptions_into_inconclusive(monkeypatch):
-    import robsat_lib.stability as st
+    import robsat_lib.synthesis as syn
 
     def boom(*a, **k):
         raise np.linalg.LinAlgError("singular")
-    monkeypatch.setattr(st, "aqs", boom)
-    import sys
-    monkeypatch.setitem(sys.modules, "robsat_lib.synthesis", None)   # force the stability path
+    monkeypatch.setattr(syn, "theorem1", boom)
     d = L.theorem1_design(SYSTEM, 0.4, L.PAPER_MA, "min_trace")
     assert d.status == "inconclusive" and "LinAlgError" in d.message and not d.usable
     with pytest.raises(ValueError, match="inconclusive"):
