@@ -802,10 +802,12 @@ class LMIProblem:
             # the smallest decision vector satisfying the LMIs; LMI Lab's test is whether a
             # feasible point lies within the feasibility radius R
             rho = objective
-            if rho > self.radius * (1 + 1e-3):
+            # the refusal rests on the dual objective: by weak duality no solution is smaller
+            rho_low = float(sol.obj_val_dual) * cscale
+            if min(rho, rho_low) > self.radius * (1 + 1e-3):
                 return Certificate("infeasible", None, float("nan"), "CLARABEL", elapsed, method, lo, up, None,
-                                   f"the smallest P satisfying the LMIs has norm {rho:.4g} > radius "
-                                   f"R={self.radius:g}", solver_time, chk, rho)
+                                   f"the smallest P satisfying the LMIs has norm ≥ {rho_low:.4g} (dual bound) "
+                                   f"> radius R={self.radius:g}", solver_time, chk, rho)
             if rho > self.radius * (1 - 1e-3):
                 return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up, None,
                                    f"the smallest P has norm {rho:.4g}, too close to R={self.radius:g}",
