@@ -30,7 +30,10 @@ Numerics (see DESIGN.md, "Numerics that matter")
   (R = 1e9, feasp's default). We compute the smallest such norm ρ (a second-order
   cone), answer "infeasible" when ρ > R, and otherwise return the solution scaled out
   to the sphere ‖·‖ = R (the largest P the radius allows). Only this normalisation
-  breaks the homogeneity and gives μ_a a trend in Tables 1-2.
+  breaks the homogeneity and gives μ_a a trend in Tables 1-2. ``"min_norm"``: that
+  smallest solution itself, scale-free like ``"min_trace"`` but *unique* (a strictly
+  convex objective), whereas ``"min_trace"`` fixes only P0 and leaves P1…PK — on
+  which δ_max depends too — to the solver.
 * **The solver.** The LMIs are assembled as conic data for Clarabel directly
   (:class:`LMIProblem`): everything that does not depend on the box is computed once,
   a re-solve only contracts it with the vertex coordinates. :class:`CvxpyLMIProblem`
@@ -67,7 +70,7 @@ __all__ = [
     "NORMALIZATIONS",
 ]
 
-NORMALIZATIONS = ("min_trace", "plain", "radius")
+NORMALIZATIONS = ("min_trace", "plain", "radius", "min_norm")
 # Smallest normalised margin accepted as a proof. Each margin is an eigenvalue divided by
 # the size of its own matrix; numpy's symmetric eigenvalues (and forming AᵀP + PA) are
 # accurate to a few ulps of that size (≈ n·2.2e-16 ≈ 1e-15 for n = 6), so 1e-12 keeps a
@@ -399,7 +402,7 @@ class CvxpyLMIProblem:
                 elif self.relax_mode == "fixed":
                     Ci = Ci + self.lam[i] * (np.diag(sc.s ** 2) / sc.w)
                 cons.append(Ci >> 0)
-        if normalization == "radius":
+        if normalization in ("radius", "min_norm"):
             # the smallest decision vector, measured as LMI Lab measures it: ‖(P0…PK, N1…NK)‖_F
             # in physical coordinates (P_phys = T⁻¹ P̃ T⁻¹, N_phys = ω_t T⁻¹ Ñ T⁻¹)
             Wm = 1.0 / np.outer(sc.s, sc.s)
@@ -554,7 +557,7 @@ class LMIProblem:
     quadratic : bool
         One P (quadratic stability) instead of P(θ) affine.
     relax : bool, "scalar" or array of K λ_i (see module docstring)
-    normalization : {"min_trace", "plain", "radius"}
+    normalization : {"min_trace", "plain", "radius", "min_norm"}
     radius : float
         Feasibility radius R for ``"radius"`` (physical units of P).
     with_Ma : bool
@@ -573,7 +576,7 @@ class LMIProblem:
         self.nV = 2 ** K
         self._rows, self._cols, self._w, E = _svec_layout(n)
         m = self.m = self._rows.size
-        self.nx = (self.nP + self.nN) * m + self.nL + (1 if normalization == "radius" else 0)
+        self.nx = (self.nP + self.nN) * m + self.nL + (1 if normalization in ("radius", "min_norm") else 0)
         # Ã_iᵀE_k + E_kÃ_i for i = 0 (Ã_0) … K, in svec: shape (K+1, m basis, m rows)
         Aall = np.concatenate([sc.A0[None], sc.Ai])
         AE = np.einsum("iba,kbc->ikac", Aall, E)
@@ -585,7 +588,7 @@ class LMIProblem:
         self._q = np.zeros(self.nx)
         if normalization == "min_trace":
             self._q[:m] = (self._rows == self._cols).astype(float)   # trace P̃0
-        elif normalization == "radius":
+        elif normalization in ("radius", "min_norm"):
             self._q[-1] = 1.0
 
     # ..................................................................... assembly
@@ -624,7 +627,7 @@ class LMIProblem:
             if self.relax_mode == "scalar":
                 Al = np.zeros((K, self.nx)); Al[:, (self.nP + self.nN) * m + np.arange(K)] = -np.eye(K)
                 A.append(Al); b.append(np.zeros(K)); cones.append(("nonneg", K))
-        if self.normalization == "radius":
+        if self.normalization in ("radius", "min_norm"):
             # ‖decision vector in physical units‖₂ ≤ t: P_phys = T⁻¹P̃T⁻¹, N_phys = ω_t T⁻¹ÑT⁻¹
             wphys = 1.0 / (sc.s[self._rows] * sc.s[self._cols]) * np.where(self._rows == self._cols, 1.0, np.sqrt(2.0))
             G = np.zeros((self.nx, self.nx))     # rows: t, then every decision entry but t
@@ -862,7 +865,7 @@ def quadratic_stability(system: AffineSystem, lower, upper, normalization="min_t
     system : AffineSystem
     lower, upper : float or array_like, shape (K,)
         The parameter box (3).
-    normalization : {"min_trace", "plain", "radius"}
+    normalization : {"min_trace", "plain", "radius", "min_norm"}
         How strictness is imposed (module docstring).
 
     Returns
@@ -892,7 +895,7 @@ def aqs(system: AffineSystem, lower, upper, relax=True, Ma=None, normalization="
         (physical units) — Remark 2's "simple remedy".
     Ma : array_like (n, n), scalar or None
         Adds M_a as in (19)/(25) (Theorem 1); None for plain AQS.
-    normalization : {"min_trace", "plain", "radius"}
+    normalization : {"min_trace", "plain", "radius", "min_norm"}
     radius : float
         Feasibility radius R (only for ``normalization="radius"``).
 

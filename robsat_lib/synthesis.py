@@ -189,7 +189,7 @@ def theorem1(system: AffineSystem, lower, upper, Ma, relax=True, normalization="
         Symmetric positive definite design matrix of (19).
     relax : bool, "scalar" or array (K,)
         False: (13), (15), (19). True (default): Remark 2, (13), (25)-(27).
-    normalization : {"min_trace", "plain", "radius"}
+    normalization : {"min_trace", "plain", "radius", "min_norm"}
         Which feasible P to take (module docstring); δ_max depends on it.
 
     Returns

@@ -100,3 +100,13 @@ def test_radius_normalisation_puts_P_on_the_sphere_and_refuses_a_too_small_radiu
     # with P pinned to the sphere, δ_max grows linearly with μ_a (homogeneity of the LMIs)
     d_tenth = theorem1(building, -0.4, 0.4, 5e3, normalization="radius", radius=R)
     assert d_tenth.delta_max == pytest.approx(d.delta_max / 10, rel=1e-3)
+
+
+def test_min_norm_is_the_radius_design_before_scaling(building):
+    """"radius" is "min_norm" scaled out to R, so δ_max differs exactly by (‖(P, N)‖/R)²."""
+    R = 1e9
+    m = theorem1(building, -0.4, 0.4, PAPER_MA, normalization="min_norm")
+    r = theorem1(building, -0.4, 0.4, PAPER_MA, normalization="radius", radius=R)
+    assert m.status == r.status == "certified"
+    norm = np.sqrt(np.sum(m.P ** 2) + np.sum(m.certificate.N ** 2))
+    assert r.delta_max == pytest.approx(m.delta_max * (norm / R) ** 2, rel=1e-6)
