@@ -339,6 +339,80 @@ def _init_structure(prob, system, quadratic, relax, normalization, radius, with_
     prob.sc = _scaling(system)
 
 
+def _begin(prob, lower, upper, Ma):
+    """Shared start of a solve: validated box and M_a, the method label, the vertices, the
+    eigenvalue pre-check, and the strictness matrix of (14)/(19) in scaled units.
+
+    Returns (ctx, certificate): ``certificate`` is the proven "infeasible" verdict when a
+    vertex A(ω) is not Hurwitz (then ``ctx`` is None), else None.
+    """
+    system, n = prob.system, prob.system.n
+    lo, up = check_box(lower, upper, system.K)
+    M = check_Ma(Ma, n)
+    if prob.with_Ma != bool(np.any(M)):
+        raise ValueError(f"this problem was built with_Ma={prob.with_Ma} but Ma={Ma!r}")
+    method = ("quadratic" if prob.quadratic else
+              {"none": "aqs", "full": "aqs-relaxed", "scalar": "aqs-relaxed(λI)",
+               "fixed": "aqs-relaxed(fixed λI)"}[prob.relax_mode])
+    method += (" +Ma" if prob.with_Ma else "") + f" [{prob.normalization}]"
+    t0 = time.perf_counter()
+    V = system.vertices(lo, up)
+    bad = _unstable_vertex(system, V)
+    if bad is not None:
+        return None, Certificate("infeasible", None, float("nan"), "eigenvalue pre-check",
+                                 time.perf_counter() - t0, method, lo, up,
+                                 message=f"A(ω) is not Hurwitz at the vertex ω={V[bad]}: no P can exist")
+    Mt = prob.sc.to_scaled(M, time=True)
+    if prob.with_Ma:
+        # strictness of (19)/(25): L + M̃_a ⪯ −ε‖M̃_a‖I; solved for M̃_a/‖M̃_a‖ and scaled back
+        # (homogeneity), so ε is relative
+        cscale = float(np.linalg.norm(Mt, 2))
+        Cbase = Mt / cscale + _EPS_MA * np.eye(n)
+    else:
+        cscale, Cbase = 1.0, np.eye(n)          # (14) strict: L(ω) ⪯ −I in scaled units
+    ctx = dict(lo=lo, up=up, M=M, method=method, t0=t0, V=V, cscale=cscale, Cbase=Cbase)
+    return ctx, None
+
+
+def _finish(prob, ctx, Pphys, Nphys, solver, solver_time, objective, margin_tol, objective_low=None):
+    """Shared end of a solve: the numpy check, the feasibility radius, the verdict.
+
+    ``objective`` and ``objective_low`` (a dual lower bound, if the solver gives one) are in
+    physical units; for ``"radius"`` they are the smallest norm of the decision vector.
+    """
+    system, lo, up, method = prob.system, ctx["lo"], ctx["up"], ctx["method"]
+    Mchk = ctx["M"] if prob.with_Ma else None
+    chk = check_certificate(system, lo, up, Pphys, Nphys, Mchk)
+    elapsed = time.perf_counter() - ctx["t0"]
+    note = "the numpy check of every LMI passed"
+    if prob.normalization == "radius":
+        # the smallest decision vector satisfying the LMIs; LMI Lab's test is whether a
+        # feasible point lies within the feasibility radius R. The refusal rests on the dual
+        # bound where there is one: by weak duality no solution is smaller.
+        rho = objective
+        rho_low = rho if objective_low is None else objective_low
+        if min(rho, rho_low) > prob.radius * (1 + 1e-3):
+            return Certificate("infeasible", None, float("nan"), solver, elapsed, method, lo, up, None,
+                               f"the smallest P satisfying the LMIs has norm ≥ {rho_low:.4g} > radius "
+                               f"R={prob.radius:g}", solver_time, chk, rho)
+        if rho > prob.radius * (1 - 1e-3):
+            return Certificate("inconclusive", None, float("nan"), solver, elapsed, method, lo, up, None,
+                               f"the smallest P has norm {rho:.4g}, too close to R={prob.radius:g}",
+                               solver_time, chk, rho)
+        # represent the design by the largest P within the radius (scaling up keeps every LMI)
+        grow = prob.radius / rho
+        Pphys = Pphys * grow
+        Nphys = None if Nphys is None else Nphys * grow
+        chk = check_certificate(system, lo, up, Pphys, Nphys, Mchk)
+        note += f"; smallest norm {rho:.4g}, P scaled out to the radius R={prob.radius:g}"
+    if chk.margin > margin_tol:
+        return Certificate("certified", Pphys, chk.margin, solver, elapsed, method, lo, up, Nphys,
+                           note, solver_time, chk, objective)
+    return Certificate("inconclusive", None, float("nan"), solver, elapsed, method, lo, up,
+                       message=f"{solver} returned a point whose numpy check margin is {chk.margin:.3g}",
+                       solver_time=solver_time, check=chk)
+
+
 # ----------------------------------------------------------------------------- the cvxpy formulation
 class CvxpyLMIProblem:
     """The same LMIs as :class:`LMIProblem`, as a cvxpy problem with Parameters (DPP).
@@ -431,32 +505,17 @@ class CvxpyLMIProblem:
 
     def solve(self, lower, upper, Ma=None, solver="CLARABEL", fallback="SCS", margin_tol=MARGIN_TOL,
               **solver_opts) -> Certificate:
-        """Solve for the box [lower, upper] (and M_a) and return a checked :class:`Certificate`."""
-        system, sc, n, K = self.system, self.sc, self.system.n, self.system.K
-        lo, up = check_box(lower, upper, K)
-        M = check_Ma(Ma, n)
-        if self.with_Ma != bool(np.any(M)):
-            raise ValueError(f"this problem was built with_Ma={self.with_Ma} but Ma={Ma!r}")
-        method = ("quadratic" if self.quadratic else
-                  {"none": "aqs", "full": "aqs-relaxed", "scalar": "aqs-relaxed(λI)", "fixed": "aqs-relaxed(fixed λI)"}[self.relax_mode])
-        method += (" +Ma" if self.with_Ma else "") + f" [{self.normalization}]"
-        t0 = time.perf_counter()
-        V = system.vertices(lo, up)
-        bad = _unstable_vertex(system, V)
-        if bad is not None:
-            return Certificate("infeasible", None, float("nan"), "eigenvalue pre-check",
-                               time.perf_counter() - t0, method, lo, up,
-                               message=f"A(ω) is not Hurwitz at the vertex ω={V[bad]}: no P can exist")
-        Mt = sc.to_scaled(M, time=True)
-        if self.with_Ma:
-            # strictness of (19)/(25): L + M_a ⪯ −ε‖M̃_a‖I in scaled units; the problem is solved
-            # for M̃_a/‖M̃_a‖ and the answer scaled back (homogeneity), so ε is relative
-            cscale = float(np.linalg.norm(Mt, 2))
-            Mpar = Mt / cscale + _EPS_MA * np.eye(n)
-        else:
-            cscale = 1.0
-            Mpar = np.eye(n)       # (14) strict: L(ω) ⪯ −I in scaled units
-        self._set(lo, up, Mpar)
+        """Solve for the box [lower, upper] (and M_a) and return a checked :class:`Certificate`.
+
+        A solver's claim of infeasibility is not checked here (cvxpy hides the conic data), so
+        it gives "inconclusive"; :class:`LMIProblem` checks such claims.
+        """
+        sc, n = self.sc, self.system.n
+        ctx, early = _begin(self, lower, upper, Ma)
+        if early is not None:
+            return early
+        cscale = ctx["cscale"]
+        self._set(ctx["lo"], ctx["up"], ctx["Cbase"])
         tried, last_msg = [], ""
         solver_time = float("nan")
         for name in [solver] + ([fallback] if fallback else []):
@@ -472,12 +531,9 @@ class CvxpyLMIProblem:
             st = self.problem.status
             stats = self.problem.solver_stats
             solver_time = getattr(stats, "solve_time", float("nan")) if stats else float("nan")
-            if st == cp.INFEASIBLE:
-                return Certificate("infeasible", None, float("nan"), name, time.perf_counter() - t0, method,
-                                   lo, up, message="the solver proved the LMIs infeasible",
-                                   solver_time=solver_time)
             if st != cp.OPTIMAL:
-                last_msg = f"{name} returned status {st!r}"
+                last_msg = f"{name} returned status {st!r}" + (" (not independently checked)"
+                                                              if st == cp.INFEASIBLE else "")
                 continue
             P = np.array([p.value for p in self.Pv]) * cscale
             N = None
@@ -491,35 +547,11 @@ class CvxpyLMIProblem:
             Nphys = None if N is None else sc.to_physical(N, time=True)
             if self.quadratic:
                 Pphys = Pphys[0]
-            chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
-            elapsed = time.perf_counter() - t0
-            note = "the numpy check of every LMI passed"
-            if self.normalization == "radius":
-                # the problem found the smallest decision vector; LMI Lab's test is whether any
-                # feasible point lies within the radius R
-                rho = float(self.problem.value) * cscale
-                if rho > self.radius * (1 + 1e-3):
-                    return Certificate("infeasible", None, float("nan"), name, elapsed, method, lo, up, None,
-                                       f"the smallest P satisfying the LMIs has norm {rho:.4g} > radius "
-                                       f"R={self.radius:g}", solver_time, chk, rho)
-                if rho > self.radius * (1 - 1e-3):
-                    return Certificate("inconclusive", None, float("nan"), name, elapsed, method, lo, up, None,
-                                       f"the smallest P has norm {rho:.4g}, too close to R={self.radius:g}",
-                                       solver_time, chk, rho)
-                # represent the design by the largest P within the radius (scaling up keeps every LMI)
-                grow = self.radius / rho
-                Pphys = Pphys * grow
-                Nphys = None if Nphys is None else Nphys * grow
-                chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
-                note += f"; smallest norm {rho:.4g}, P scaled out to the radius R={self.radius:g}"
-            if chk.margin > margin_tol:
-                return Certificate("certified", Pphys, chk.margin, name, elapsed, method, lo, up, Nphys,
-                                   note, solver_time, chk,
-                                   float(self.problem.value))
-            last_msg = f"{name} returned a point whose numpy check margin is {chk.margin:.3g}"
-            break  # a solved but uncertifiable point is not solver trouble: don't retry
-        return Certificate("inconclusive", None, float("nan"), "+".join(tried), time.perf_counter() - t0, method,
-                           lo, up, message=last_msg, solver_time=solver_time)
+            return _finish(self, ctx, Pphys, Nphys, name, solver_time, float(self.problem.value) * cscale,
+                           margin_tol)
+        return Certificate("inconclusive", None, float("nan"), "+".join(tried),
+                           time.perf_counter() - ctx["t0"], ctx["method"], ctx["lo"], ctx["up"],
+                           message=last_msg, solver_time=solver_time)
 
 
 # ----------------------------------------------------------------------------- the conic backend
@@ -725,30 +757,12 @@ class LMIProblem:
         """
         if str(solver).upper() != "CLARABEL":
             raise ValueError(f"solver must be 'CLARABEL' for the direct formulation, got {solver!r}")
-        system, sc, n, K = self.system, self.sc, self.system.n, self.system.K
-        lo, up = check_box(lower, upper, K)
-        M = check_Ma(Ma, n)
-        if self.with_Ma != bool(np.any(M)):
-            raise ValueError(f"this problem was built with_Ma={self.with_Ma} but Ma={Ma!r}")
-        method = ("quadratic" if self.quadratic else
-                  {"none": "aqs", "full": "aqs-relaxed", "scalar": "aqs-relaxed(λI)",
-                   "fixed": "aqs-relaxed(fixed λI)"}[self.relax_mode])
-        method += (" +Ma" if self.with_Ma else "") + f" [{self.normalization}]"
-        t0 = time.perf_counter()
-        V = system.vertices(lo, up)
-        bad = _unstable_vertex(system, V)
-        if bad is not None:
-            return Certificate("infeasible", None, float("nan"), "eigenvalue pre-check",
-                               time.perf_counter() - t0, method, lo, up,
-                               message=f"A(ω) is not Hurwitz at the vertex ω={V[bad]}: no P can exist")
-        Mt = sc.to_scaled(M, time=True)
-        if self.with_Ma:
-            # strictness of (19)/(25): L + M̃_a ⪯ −ε‖M̃_a‖I; solved for M̃_a/‖M̃_a‖ and scaled back
-            cscale = float(np.linalg.norm(Mt, 2))
-            Cbase = Mt / cscale + _EPS_MA * np.eye(n)
-        else:
-            cscale, Cbase = 1.0, np.eye(n)          # (14) strict: L(ω) ⪯ −I in scaled units
-        Cv = np.broadcast_to(Cbase, (V.shape[0], n, n)).copy()
+        sc, n, K = self.sc, self.system.n, self.system.K
+        ctx, early = _begin(self, lower, upper, Ma)
+        if early is not None:
+            return early
+        lo, up, method, t0, V, cscale = (ctx[k] for k in ("lo", "up", "method", "t0", "V", "cscale"))
+        Cv = np.broadcast_to(ctx["Cbase"], (V.shape[0], n, n)).copy()
         if self.relax_mode == "fixed":
             Cv = Cv + (V ** 2 @ self.lam)[:, None, None] * self._D[None] / cscale
         A, b, cones = self._assemble(V, Cv, cscale)
@@ -798,35 +812,8 @@ class LMIProblem:
         Nphys = None if N is None else sc.to_physical(N, time=True)
         if self.quadratic:
             Pphys = Pphys[0]
-        chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
-        note = "the numpy check of every LMI passed"
-        objective = float(sol.obj_val) * cscale
-        if self.normalization == "radius":
-            # the smallest decision vector satisfying the LMIs; LMI Lab's test is whether a
-            # feasible point lies within the feasibility radius R
-            rho = objective
-            # the refusal rests on the dual objective: by weak duality no solution is smaller
-            rho_low = float(sol.obj_val_dual) * cscale
-            if min(rho, rho_low) > self.radius * (1 + 1e-3):
-                return Certificate("infeasible", None, float("nan"), "CLARABEL", elapsed, method, lo, up, None,
-                                   f"the smallest P satisfying the LMIs has norm ≥ {rho_low:.4g} (dual bound) "
-                                   f"> radius R={self.radius:g}", solver_time, chk, rho)
-            if rho > self.radius * (1 - 1e-3):
-                return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up, None,
-                                   f"the smallest P has norm {rho:.4g}, too close to R={self.radius:g}",
-                                   solver_time, chk, rho)
-            # represent the design by the largest P within the radius (scaling up keeps every LMI)
-            grow = self.radius / rho
-            Pphys = Pphys * grow
-            Nphys = None if Nphys is None else Nphys * grow
-            chk = check_certificate(system, lo, up, Pphys, Nphys, M if self.with_Ma else None)
-            note += f"; smallest norm {rho:.4g}, P scaled out to the radius R={self.radius:g}"
-        if chk.margin > margin_tol:
-            return Certificate("certified", Pphys, chk.margin, "CLARABEL", elapsed, method, lo, up, Nphys,
-                               note, solver_time, chk, objective)
-        return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
-                           message=f"Clarabel ({status}) returned a point whose numpy check margin is "
-                           f"{chk.margin:.3g}", solver_time=solver_time, check=chk)
+        return _finish(self, ctx, Pphys, Nphys, "CLARABEL", solver_time, float(sol.obj_val) * cscale,
+                       margin_tol, objective_low=float(sol.obj_val_dual) * cscale)
 
 
 @lru_cache(maxsize=32)
