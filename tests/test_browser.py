@@ -155,6 +155,15 @@ def _wait_for_mathjax(page) -> None:
 
 # --------------------------------------------------------------------------- checks
 
+def _wait_for_count(page, selector, n, timeout=15_000) -> bool:
+    """Wait until the page holds at least n elements matching selector; False on time-out."""
+    try:
+        page.wait_for_function(f"document.querySelectorAll('{selector}').length >= {n}", timeout=timeout)
+        return True
+    except sync_api.TimeoutError:
+        return False
+
+
 @pytest.mark.parametrize("name", PAGES)
 def test_page_renders_offline(visits, name):
     v = visits(name)
@@ -182,19 +191,13 @@ def test_page_renders_offline(visits, name):
     problems += [f"image did not load: {src}" for src in broken]
     n_plotly = v.count(".plotly-graph-div")
     if n_plotly:
-        try:
-            page.wait_for_function(f"document.querySelectorAll('.plotly-graph-div .main-svg').length >= {n_plotly}",
-                                   timeout=15_000)
-        except sync_api.TimeoutError:
+        if not _wait_for_count(page, ".plotly-graph-div .main-svg", n_plotly):
             problems.append(f"only {v.count('.plotly-graph-div .main-svg')} of {n_plotly} plotly figures drew")
     n_views = v.count('script[type="application/vnd.jupyter.widget-view+json"]')
     if n_views and not v.count('script[type="application/vnd.jupyter.widget-state+json"]'):
         problems.append(f"{n_views} widget views but no saved widget state (did the notebook run to the end?)")
     elif n_views:
-        try:
-            page.wait_for_function(f"document.querySelectorAll('.jupyter-widgets').length >= {n_views}",
-                                   timeout=15_000)
-        except sync_api.TimeoutError:
+        if not _wait_for_count(page, ".jupyter-widgets", n_views):
             problems.append(f"{n_views} saved widget views but only {v.count('.jupyter-widgets')} rendered")
 
     # No error outputs (myst-nb renders them as `.output.traceback`) and no script errors.
