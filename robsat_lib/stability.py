@@ -616,12 +616,17 @@ class LMIProblem:
         self._I = self._svec(np.eye(n))
         self._Esv = self._svec(E)                         # (m basis, m rows) = diag(w)
         self._D = np.diag(sc.s ** 2) / sc.w               # I in physical units, scaled
+        # x = T y: the solver's variables y; T ≠ I only when (15) is reduced to equalities
+        self._T, self._alpha = (self._rank_one_reduction() if self.relax_mode == "none" and not quadratic
+                                else (None, None))
+        self.ny = self.nx if self._T is None else self._T.shape[1]
         self._static = self._static_rows()
-        self._q = np.zeros(self.nx)
+        q = np.zeros(self.nx)
         if normalization == "min_trace":
-            self._q[:m] = (self._rows == self._cols).astype(float)   # trace P̃0
+            q[:m] = (self._rows == self._cols).astype(float)   # trace P̃0
         elif normalization in ("radius", "min_norm"):
-            self._q[-1] = 1.0
+            q[-1] = 1.0
+        self._q = self._to_y(q[None])[0]
 
     # ..................................................................... assembly
     def _svec(self, X):
@@ -633,6 +638,58 @@ class LMIProblem:
         X[..., self._rows, self._cols] = v / self._w
         return X + np.swapaxes(np.triu(X, 1), -1, -2)
 
+    def _to_y(self, A):
+        """Rows acting on x, rewritten to act on the solver's variables y (x = T y)."""
+        return A if self._T is None else A @ self._T
+
+    def _rank_one_reduction(self):
+        """(15) as linear equalities when every Ã_i has rank one; returns (T, alpha) or (None, None).
+
+        With Ã_i = u vᵀ, Ã_iᵀP_i + P_iÃ_i = v wᵀ + w vᵀ with w = P_i u, whose eigenvalues are
+        vᵀw ± ‖v‖‖w‖: it is ⪰ 0 exactly when w = α_i v with α_i ≥ 0 (Cauchy-Schwarz with
+        equality). So (15) is the linear constraint P_i u = α_i v plus α_i ≥ 0, and the PSD cone
+        it replaces has no interior at all (every feasible C_i is singular), which is what makes
+        the unrelaxed LMIs hard for an interior-point solver (Remark 2's "difficulty"). The
+        equalities are eliminated: (entries of P_i, α_i) = Z_i y_i with Z_i a basis of their
+        null space, so the solver sees fewer variables and only the vertex cones and α ≥ 0.
+
+        Returns T, shape (nx, ny), with x = T y, and alpha, shape (K, ny), with α = alpha @ y.
+        """
+        K, m, n = self.system.K, self.m, self.system.n
+        E = np.zeros((m, n, n))
+        E[np.arange(m), self._rows, self._cols] = 1.0
+        E[np.arange(m), self._cols, self._rows] = 1.0
+        blocks = []
+        for Ai in self.sc.Ai:
+            size = np.max(np.abs(Ai))
+            if size == 0:                          # θ_i does not enter A: (15) is 0 ⪰ 0
+                blocks.append((np.eye(m), np.zeros(m)))
+                continue
+            r, c = np.unravel_index(np.argmax(np.abs(Ai)), Ai.shape)
+            u, v = Ai[:, c].copy(), Ai[r, :] / Ai[r, c]     # exact zeros of Ã_i stay exact
+            if np.max(np.abs(Ai - np.outer(u, v))) > 1e-12 * size:
+                return None, None                  # not rank one: keep the cone
+            Mmap = np.concatenate([np.einsum("kab,b->ak", E, u), -v[:, None]], axis=1)  # (n, m+1)
+            touched = np.flatnonzero(np.any(Mmap != 0, axis=0))
+            free = np.setdiff1d(np.arange(m + 1), touched)
+            Zt = sla.null_space(Mmap[:, touched])
+            Z = np.zeros((m + 1, free.size + Zt.shape[1]))
+            Z[free, np.arange(free.size)] = 1.0
+            Z[touched, free.size:] = Zt
+            blocks.append((Z[:m], Z[m]))
+        ny = self.nx - K * m + sum(Zp.shape[1] for Zp, _ in blocks)
+        T, alpha = np.zeros((self.nx, ny)), np.zeros((K, ny))
+        T[:m, :m] = np.eye(m)
+        col = m
+        for i, (Zp, za) in enumerate(blocks):
+            d = Zp.shape[1]
+            T[self._block(i + 1), col:col + d] = Zp
+            alpha[i, col:col + d] = za
+            col += d
+        rest = self.nx - (K + 1) * m                 # the radius's t, if any
+        T[(K + 1) * m:, col:] = np.eye(rest)
+        return T, alpha
+
     def _block(self, j):
         """Column slice in x of P̃_j (j = 0 … nP−1) or of Ñ_i (j = nP + i − 1)."""
         return slice(j * self.m, (j + 1) * self.m)
@@ -641,7 +698,9 @@ class LMIProblem:
         """Rows that do not depend on the box: (15)/(26), (27), λ ≥ 0, the radius cone."""
         K, m, sc = self.system.K, self.m, self.sc
         A, b, cones = [], [], []
-        if not self.quadratic:
+        if self._T is not None:                    # (15) as P_i u = α_i v (eliminated), α ≥ 0
+            A.append(-self._alpha); b.append(np.zeros(K)); cones.append(("nonneg", K))
+        elif not self.quadratic:
             for i in range(K):
                 Ai = np.zeros((m, self.nx))
                 Ai[:, self._block(i + 1)] = -self._AE[i + 1].T
@@ -672,7 +731,7 @@ class LMIProblem:
             if self.nL:
                 off = (self.nP + self.nN) * m
                 G[1 + off + np.arange(K), off + np.arange(K)] = -sc.w * np.linalg.norm(1.0 / sc.s ** 2)
-            A.append(G); b.append(np.zeros(G.shape[0])); cones.append(("soc", G.shape[0]))
+            A.append(self._to_y(G)); b.append(np.zeros(G.shape[0])); cones.append(("soc", G.shape[0]))
         return A, b, cones
 
     def _assemble(self, V, Cv, cscale=1.0):
@@ -700,7 +759,8 @@ class LMIProblem:
                 Ap[:, self._block(j)] = -W[v, j] * self._Esv.T
             A.append(Ap); b.append(np.zeros(m)); cones.append(("psd", m))
         sA, sb, sc_ = self._static
-        return np.vstack(A + sA), np.concatenate(b + [x / cscale for x in sb]), cones + sc_
+        return (np.vstack([self._to_y(np.vstack(A))] + sA), np.concatenate(b + [x / cscale for x in sb]),
+                cones + sc_)
 
     def _clarabel(self, A, b, cones, settings):
         import clarabel
@@ -717,7 +777,7 @@ class LMIProblem:
         st.verbose = False
         for k, v in settings.items():
             setattr(st, k, v)
-        solver = clarabel.DefaultSolver(sp.csc_matrix((self.nx, self.nx)), self._q, sp.csc_matrix(A), b, ccones, st)
+        solver = clarabel.DefaultSolver(sp.csc_matrix((self.ny, self.ny)), self._q, sp.csc_matrix(A), b, ccones, st)
         return solver.solve()
 
     def _dual_certificate_ok(self, A, b, cones, z):
@@ -798,6 +858,8 @@ class LMIProblem:
             return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
                                message="Clarabel returned " + "; ".join(tries), solver_time=solver_time)
         x = np.array(sol.x)
+        if self._T is not None:
+            x = self._T @ x
         m = self.m
         P = np.array([self._smat(x[self._block(j)] * self._w) for j in range(self.nP)]) * cscale
         N = None
