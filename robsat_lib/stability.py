@@ -77,6 +77,14 @@ NORMALIZATIONS = ("min_trace", "plain", "radius", "min_norm")
 # safety factor of about a thousand above rounding.
 MARGIN_TOL = 1e-12
 _EPS_MA = 1e-3             # strict (19)/(25): L + M̃_a ⪯ −_EPS_MA·‖M̃_a‖·I in scaled units
+# Clarabel settings tried in turn until the numpy check decides. Iterative refinement costs
+# about a third of the time and rarely changes the point; faer (supernodal) is 2-3x faster
+# than qdldl here, which is the second opinion after numerical trouble.
+_ATTEMPTS = (
+    {"direct_solve_method": "faer", "max_threads": 1, "iterative_refinement_enable": False},
+    {"direct_solve_method": "faer", "max_threads": 1},
+    {"direct_solve_method": "qdldl", "max_threads": 1},
+)
 
 
 # ----------------------------------------------------------------------------- results
@@ -826,41 +834,45 @@ class LMIProblem:
         if self.relax_mode == "fixed":
             Cv = Cv + (V ** 2 @ self.lam)[:, None, None] * self._D[None] / cscale
         A, b, cones = self._assemble(V, Cv, cscale)
-        sol, tries = None, []
-        # faer (supernodal) is 2-3x faster here; qdldl is the second opinion after numerical trouble
-        for linear in ("faer", "qdldl"):
-            opts = {"direct_solve_method": linear, "max_threads": 1}
-            opts.update(settings)
+        tries, solver_time, last = [], 0.0, None
+        for opts in _ATTEMPTS:
+            opts = {**opts, **settings}
+            label = opts["direct_solve_method"] + ("" if opts.get("iterative_refinement_enable", True) else "-noIR")
             try:
                 sol = self._clarabel(A, b, cones, opts)
             except Exception as exc:  # a solver crash is solver trouble, never a verdict
-                tries.append(f"{linear}: {exc}")
+                tries.append(f"{label}: {exc}")
                 continue
-            tries.append(f"{linear}: {sol.status}")
-            if str(sol.status) in ("Solved", "AlmostSolved", "PrimalInfeasible"):
-                break
-        if sol is None:
-            return Certificate("inconclusive", None, float("nan"), "CLARABEL", time.perf_counter() - t0, method,
-                               lo, up, message="Clarabel failed: " + "; ".join(tries))
-        status = str(sol.status)
-        solver_time = float(sol.solve_time)
-        elapsed = time.perf_counter() - t0
-        if status == "PrimalInfeasible":
-            ok, msg = self._dual_certificate_ok(A, b, cones, np.array(sol.z))
-            if ok:
-                return Certificate("infeasible", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
-                                   message="the solver's infeasibility certificate passed the numpy check (" + msg + ")",
-                                   solver_time=solver_time)
-            return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
-                               message="the solver reports infeasibility but its certificate fails our check ("
-                               + msg + ")", solver_time=solver_time)
-        if status not in ("Solved", "AlmostSolved"):
-            return Certificate("inconclusive", None, float("nan"), "CLARABEL", elapsed, method, lo, up,
-                               message="Clarabel returned " + "; ".join(tries), solver_time=solver_time)
-        x = np.array(sol.x)
-        if self._T is not None:
-            x = self._T @ x
-        m = self.m
+            status = str(sol.status)
+            tries.append(f"{label}: {status}")
+            solver_time += float(sol.solve_time)
+            if status in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
+                ok, msg = self._dual_certificate_ok(A, b, cones, np.array(sol.z))
+                if ok:
+                    return Certificate("infeasible", None, float("nan"), "CLARABEL", time.perf_counter() - t0,
+                                       method, lo, up, message="the solver's infeasibility certificate passed "
+                                       "the numpy check (" + msg + ")", solver_time=solver_time)
+                last = f"the solver reports infeasibility but its certificate fails our check ({msg})"
+                continue
+            x = np.array(sol.x)
+            if not np.all(np.isfinite(x)):
+                continue
+            # whatever the status, the point is worth our own check: only the check certifies
+            converged = status in ("Solved", "AlmostSolved")
+            cert = _finish(self, ctx, *self._matrices(x, cscale), "CLARABEL", solver_time,
+                           float(sol.obj_val) * cscale, margin_tol,
+                           objective_low=float(sol.obj_val_dual) * cscale if converged else None)
+            if cert.status == "certified" or (converged and cert.status == "infeasible"):
+                return cert
+            last = cert.message
+        return Certificate("inconclusive", None, float("nan"), "CLARABEL", time.perf_counter() - t0, method,
+                           lo, up, message="Clarabel returned " + "; ".join(tries) + (f" ({last})" if last else ""),
+                           solver_time=solver_time)
+
+    def _matrices(self, y, cscale):
+        """(P, N) in physical coordinates from the solver's variables y (P of shape (n, n) if quadratic)."""
+        sc, n, K, m = self.sc, self.system.n, self.system.K, self.m
+        x = y if self._T is None else self._T @ y
         P = np.array([self._smat(x[self._block(j)] * self._w) for j in range(self.nP)]) * cscale
         N = None
         if self.relax_mode == "full":
@@ -872,10 +884,7 @@ class LMIProblem:
             N = self.lam[:, None, None] * self._D[None]
         Pphys = sc.to_physical(P)
         Nphys = None if N is None else sc.to_physical(N, time=True)
-        if self.quadratic:
-            Pphys = Pphys[0]
-        return _finish(self, ctx, Pphys, Nphys, "CLARABEL", solver_time, float(sol.obj_val) * cscale,
-                       margin_tol, objective_low=float(sol.obj_val_dual) * cscale)
+        return (Pphys[0] if self.quadratic else Pphys), Nphys
 
 
 @lru_cache(maxsize=32)
