@@ -34,10 +34,19 @@ Numerics (see DESIGN.md, "Numerics that matter")
   smallest solution itself, scale-free like ``"min_trace"`` but *unique* (a strictly
   convex objective), whereas ``"min_trace"`` fixes only P0 and leaves P1…PK — on
   which δ_max depends too — to the solver.
+* **Multi-convexity (15) as equalities.** For the building every A_i has rank one,
+  A_i = u vᵀ, so A_iᵀP_i + P_iA_i = v wᵀ + w vᵀ (w = P_i u) has the eigenvalues
+  vᵀw ± ‖v‖‖w‖ and is ⪰ 0 only if w = α_i v, α_i ≥ 0. (15) is then the linear constraint
+  P_i u = α_i v with α_i ≥ 0, eliminated by a null-space basis
+  (:meth:`LMIProblem._rank_one_reduction`). The PSD cone it replaces has no interior,
+  which is the numerical "difficulty" of Remark 2; without it the unrelaxed LMIs solve
+  faster and certify larger boxes than the relaxation. Other A_i keep the cone.
 * **The solver.** The LMIs are assembled as conic data for Clarabel directly
   (:class:`LMIProblem`): everything that does not depend on the box is computed once,
   a re-solve only contracts it with the vertex coordinates. :class:`CvxpyLMIProblem`
-  is the same problem in cvxpy, kept as a readable reference and benchmark baseline.
+  is the same problem in cvxpy (with (15) as a cone), kept as a readable reference and
+  benchmark baseline. A few Clarabel settings are tried in turn (``_ATTEMPTS``), and
+  every point returned, whatever the solver's status, goes to the numpy check.
 * **Positivity (13) at one point.** Once A(θ)ᵀP(θ) + P(θ)A(θ) ≺ 0 holds on the whole
   box, P(θ) is never singular there (Pv = 0 would give vᵀ(AᵀP+PA)v = 0), so P(θ) ≻ 0 at
   one vertex implies it on the whole (connected) box, and with A(ω) Hurwitz that one
@@ -347,7 +356,7 @@ def _init_structure(prob, system, quadratic, relax, normalization, radius, with_
     prob.sc = _scaling(system)
 
 
-def _begin(prob, lower, upper, Ma):
+def _begin(prob, lower, upper, Ma, ma_margin=None):
     """Shared start of a solve: validated box and M_a, the method label, the vertices, the
     eigenvalue pre-check, and the strictness matrix of (14)/(19) in scaled units.
 
@@ -374,8 +383,11 @@ def _begin(prob, lower, upper, Ma):
     if prob.with_Ma:
         # strictness of (19)/(25): L + M̃_a ⪯ −ε‖M̃_a‖I; solved for M̃_a/‖M̃_a‖ and scaled back
         # (homogeneity), so ε is relative
+        eps = _EPS_MA if ma_margin is None else float(ma_margin)
+        if not (np.isfinite(eps) and eps > 0):
+            raise ValueError(f"ma_margin must be a positive number, got {ma_margin!r}")
         cscale = float(np.linalg.norm(Mt, 2))
-        Cbase = Mt / cscale + _EPS_MA * np.eye(n)
+        Cbase = Mt / cscale + eps * np.eye(n)
     else:
         cscale, Cbase = 1.0, np.eye(n)          # (14) strict: L(ω) ⪯ −I in scaled units
     ctx = dict(lo=lo, up=up, M=M, method=method, t0=t0, V=V, cscale=cscale, Cbase=Cbase)
@@ -512,14 +524,14 @@ class CvxpyLMIProblem:
         return V
 
     def solve(self, lower, upper, Ma=None, solver="CLARABEL", fallback="SCS", margin_tol=MARGIN_TOL,
-              **solver_opts) -> Certificate:
+              ma_margin=None, **solver_opts) -> Certificate:
         """Solve for the box [lower, upper] (and M_a) and return a checked :class:`Certificate`.
 
         A solver's claim of infeasibility is not checked here (cvxpy hides the conic data), so
         it gives "inconclusive"; :class:`LMIProblem` checks such claims.
         """
         sc, n = self.sc, self.system.n
-        ctx, early = _begin(self, lower, upper, Ma)
+        ctx, early = _begin(self, lower, upper, Ma, ma_margin)
         if early is not None:
             return early
         cscale = ctx["cscale"]
@@ -816,17 +828,20 @@ class LMIProblem:
 
     # ..................................................................... solve
     def solve(self, lower, upper, Ma=None, solver="CLARABEL", fallback=None, margin_tol=MARGIN_TOL,
-              **settings) -> Certificate:
+              ma_margin=None, **settings) -> Certificate:
         """Solve for the box [lower, upper] (and M_a) and return a checked :class:`Certificate`.
 
         ``settings`` are Clarabel settings (e.g. ``max_iter``, ``tol_gap_rel``). ``solver`` must
         be "CLARABEL" and ``fallback`` is accepted for compatibility with
         :class:`CvxpyLMIProblem` and ignored: trouble gives "inconclusive".
+        ``ma_margin`` (default 1e-3) is ε of the strict (19)/(25), L + M̃_a ⪯ −ε‖M̃_a‖I: the
+        slack demanded beyond M_a. A larger ε gives a larger P (so a smaller δ_max) but a
+        numpy margin that floating point can still vouch for on very large boxes.
         """
         if str(solver).upper() != "CLARABEL":
             raise ValueError(f"solver must be 'CLARABEL' for the direct formulation, got {solver!r}")
         sc, n, K = self.sc, self.system.n, self.system.K
-        ctx, early = _begin(self, lower, upper, Ma)
+        ctx, early = _begin(self, lower, upper, Ma, ma_margin)
         if early is not None:
             return early
         lo, up, method, t0, V, cscale = (ctx[k] for k in ("lo", "up", "method", "t0", "V", "cscale"))

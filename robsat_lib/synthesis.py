@@ -18,8 +18,9 @@ The size of P is arbitrary: if P satisfies (19) so does αP (α ≥ 1), and δ_m
 δ_max(P)/α², while the gain δ_max·BᵀP0 scales as 1/α. ``normalization="min_trace"``
 (default) takes the smallest P (trace of P̃0 minimised in the scaled coordinates), which
 gives the largest δ_max and a well-defined gain; ``"plain"`` returns whatever feasible
-point the solver finds (the paper's feasibility solve); ``"radius"`` maximises LMI Lab's
-margin t with ‖P‖ ≤ R, which pushes P to the radius.
+point the solver finds (the paper's feasibility solve); ``"radius"`` imitates LMI Lab's
+feasibility radius R: the smallest solution, refused if its norm exceeds R, else scaled out
+to norm R; ``"min_norm"`` is that smallest solution itself.
 """
 from __future__ import annotations
 
@@ -176,7 +177,7 @@ class Theorem1Design:
                 f"margin={c.margin:.3g}, {c.solver}, {c.solve_time:.3f} s)")
 
 
-def theorem1(system: AffineSystem, lower, upper, Ma, relax=True, normalization="min_trace", radius=1e9,
+def theorem1(system: AffineSystem, lower, upper, Ma, relax=False, normalization="min_trace", radius=1e9,
              solver="CLARABEL", **kw) -> Theorem1Design:
     """Solve Theorem 1's LMIs for M_a and return the design with the exact δ_max.
 
@@ -188,7 +189,9 @@ def theorem1(system: AffineSystem, lower, upper, Ma, relax=True, normalization="
     Ma : array_like, shape (n, n) (or (n,) diagonal, or scalar μ_a for μ_a I)
         Symmetric positive definite design matrix of (19).
     relax : bool, "scalar" or array (K,)
-        False: (13), (15), (19). True (default): Remark 2, (13), (25)-(27).
+        False (default): Theorem 1 as stated, (13), (15), (19); (15) is solved as linear
+        equalities (see :mod:`robsat_lib.stability`), which is fast and well conditioned.
+        True: Remark 2's relaxation, (13), (25)-(27).
     normalization : {"min_trace", "plain", "radius", "min_norm"}
         Which feasible P to take (module docstring); δ_max depends on it.
 
@@ -237,18 +240,25 @@ def delta_max_table(system: AffineSystem, mus=(50, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4)
     return rows
 
 
-def bounds_table(system: AffineSystem, mus=(0, 10, 50, 100, 500), lower=-0.99, normalization="radius",
-                 radius=1e9, relax=True, upper_bracket=(0.5, 1000.0), rtol=2e-2, progress=True):
+def bounds_table(system: AffineSystem, mus=(0, 10, 50, 100, 500), lower=-0.99, normalization="min_trace",
+                 radius=1e9, relax=False, upper_bracket=(0.5, 1000.0), rtol=2e-2, progress=True, ma_margin=None):
     """Table 1: the largest certified θ̄ (θ̲ fixed) against μ_a with M_a = μ_a I.
+
+    Defaults: Theorem 1's own LMIs (13), (15), (19) with the min-trace P (scale-free, so
+    every μ_a > 0 has the same box in exact arithmetic). ``ma_margin`` is the slack ε
+    demanded beyond M_a (see :meth:`robsat_lib.stability.LMIProblem.solve`): on boxes this
+    large the default 1e-3 leaves a margin too thin for floating point to vouch for, and
+    ε = 1 recovers the μ_a = 0 box.
 
     Returns
     -------
     list of (μ_a, BoxSearch)
     """
     rows = []
+    extra = {} if ma_margin is None else {"ma_margin": ma_margin}
     for mu in mus:
         r = largest_box(system, lower=lower, method="aqs", relax=relax, Ma=float(mu) if mu else None,
                         normalization=normalization, radius=radius, upper_bracket=upper_bracket, rtol=rtol,
-                        progress=progress, desc=f"Table 1, μ_a={mu:g}")
+                        progress=progress, desc=f"Table 1, μ_a={mu:g}", **(extra if mu else {}))
         rows.append((float(mu), r))
     return rows

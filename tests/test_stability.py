@@ -134,3 +134,47 @@ def test_an_infeasibility_claim_needs_a_certificate_that_passes_our_check():
     assert not ok
     cert = quadratic_stability(s, -0.4, 0.4)
     assert cert.status == "infeasible" and "passed the numpy check" in cert.message
+
+
+# ----------------------------------------------------------------------------- (15) as equalities
+def test_rank_one_multiconvexity_is_solved_as_equalities_with_the_same_optimum(building):
+    """(15) for rank-one A_i is P_i u = α_i v, α_i ≥ 0: fewer variables, same problem.
+
+    The cvxpy reference keeps (15) as a PSD cone; both minimise trace(P̃0) on the same LMIs,
+    so the optima must agree (the cone version can only be worse, never better, than the
+    exact optimum, up to its solver's feasibility tolerance).
+    """
+    from robsat_lib.stability import get_problem, CvxpyLMIProblem, _scaling
+    prob = get_problem(building, relax=False)
+    assert prob._T is not None and prob.ny < prob.nx
+    c = prob.solve(-0.4, 0.4)
+    ref = CvxpyLMIProblem(building, relax=False).solve(-0.4, 0.4, fallback=None)
+    assert c.status == "certified", c.message
+    assert c.objective <= ref.objective * (1 + 1e-3)
+    assert c.objective == pytest.approx(ref.objective, rel=2e-2)
+    # each A_iᵀP_i + P_iA_i is 2α_i v vᵀ: rank one and ⪰ 0 up to rounding
+    sc = _scaling(building)
+    Pt = sc.to_scaled(c.P, time=False)
+    for i in range(building.K):
+        Ci = sc.Ai[i].T @ Pt[i + 1] + Pt[i + 1] @ sc.Ai[i]
+        ev = np.linalg.eigvalsh(Ci)
+        assert ev[0] >= -1e-12 * max(ev[-1], 1e-300)
+        assert np.sum(np.abs(ev) > 1e-9 * np.abs(ev).max()) <= 1
+
+
+def test_a_full_rank_parameter_keeps_the_cone(one_story):
+    """A_i of rank two (θ scales the whole A) cannot use the reduction; the cone stays, verdicts hold."""
+    from robsat_lib.stability import get_problem
+    A0 = one_story.A0
+    s = AffineSystem(A0, np.stack([A0]), one_story.B, one_story.E)
+    prob = get_problem(s, relax=False)
+    assert prob._T is None
+    assert aqs(s, -0.5, 0.5, relax=False).status == "certified"     # A(θ) = (1+θ)A0: stable for θ > −1
+    assert aqs(s, -1.5, 0.5, relax=False).status == "infeasible"    # (1+θ) < 0 at a vertex
+
+
+def test_exact_multiconvexity_reaches_table1s_first_row(building):
+    """θ ∈ [−0.99, 150]^6 (μ_a = 0, Table 1 reports 175): certified by (13)-(15) themselves."""
+    c = aqs(building, -0.99, 150.0, relax=False)
+    assert c.status == "certified", c.message
+    assert check_certificate(building, -0.99, 150.0, c.P).margin > 0

@@ -85,28 +85,36 @@ def test_controller_refuses_delta_beyond_delta_max(design):
         design.controller(delta=2 * design.delta_max)
 
 
-def test_radius_normalisation_puts_P_on_the_sphere_and_refuses_a_too_small_radius(building):
+def _norm(design):
+    """‖(P0…PK, N1…NK)‖_F in physical units (no N for the unrelaxed LMIs)."""
+    N = design.certificate.N
+    return np.sqrt(np.sum(design.P ** 2) + (0.0 if N is None else np.sum(N ** 2)))
+
+
+@pytest.mark.parametrize("relax", [False, True])
+def test_radius_normalisation_puts_P_on_the_sphere_and_refuses_a_too_small_radius(building, relax):
     """LMI Lab's feasibility radius: the design is the smallest solution scaled out to ‖(P, N)‖_F = R."""
     R = 1e9
-    d = theorem1(building, -0.4, 0.4, 5e4, normalization="radius", radius=R)
+    d = theorem1(building, -0.4, 0.4, 5e4, normalization="radius", radius=R, relax=relax)
     assert d.status == "certified"
-    norm = np.sqrt(np.sum(d.P ** 2) + np.sum(d.certificate.N ** 2))
+    norm = _norm(d)
     assert norm == pytest.approx(R, rel=1e-6)
     rho = d.certificate.objective                      # the smallest norm the solver found
     assert 0 < rho < R
     # a radius below that smallest norm admits no solution: refused, with the reason
-    tight = theorem1(building, -0.4, 0.4, 5e4, normalization="radius", radius=0.5 * rho)
+    tight = theorem1(building, -0.4, 0.4, 5e4, normalization="radius", radius=0.5 * rho, relax=relax)
     assert tight.status == "infeasible" and "radius" in tight.certificate.message
     # with P pinned to the sphere, δ_max grows linearly with μ_a (homogeneity of the LMIs)
-    d_tenth = theorem1(building, -0.4, 0.4, 5e3, normalization="radius", radius=R)
+    d_tenth = theorem1(building, -0.4, 0.4, 5e3, normalization="radius", radius=R, relax=relax)
     assert d_tenth.delta_max == pytest.approx(d.delta_max / 10, rel=1e-3)
 
 
-def test_min_norm_is_the_radius_design_before_scaling(building):
+@pytest.mark.parametrize("relax", [False, True])
+def test_min_norm_is_the_radius_design_before_scaling(building, relax):
     """"radius" is "min_norm" scaled out to R, so δ_max differs exactly by (‖(P, N)‖/R)²."""
     R = 1e9
-    m = theorem1(building, -0.4, 0.4, PAPER_MA, normalization="min_norm")
-    r = theorem1(building, -0.4, 0.4, PAPER_MA, normalization="radius", radius=R)
+    m = theorem1(building, -0.4, 0.4, PAPER_MA, normalization="min_norm", relax=relax)
+    r = theorem1(building, -0.4, 0.4, PAPER_MA, normalization="radius", radius=R, relax=relax)
     assert m.status == r.status == "certified"
-    norm = np.sqrt(np.sum(m.P ** 2) + np.sum(m.certificate.N ** 2))
+    norm = _norm(m)
     assert r.delta_max == pytest.approx(m.delta_max * (norm / R) ** 2, rel=1e-6)
