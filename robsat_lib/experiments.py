@@ -314,34 +314,21 @@ def _example_system():
 def example_design(theta_e: float = 0.4, Ma: tuple = EXAMPLE_MA, normalization: str = "min_trace") -> dict:
     """Theorem 1 on the box |θ_i| ≤ θ_e for the building of Section 5, as picklable essentials.
 
-    Uses ``robsat_lib.synthesis.theorem1`` when it is installed; otherwise the relaxed LMIs
-    (13), (25)-(27) with M_a of :func:`robsat_lib.stability.aqs` and the exact δ_max of (20)
-    from :func:`robsat_lib.lab.delta_max_exact` (the same conditions; ``engine`` says which).
+    Uses :func:`robsat_lib.synthesis.theorem1` with Remark 2's relaxed LMIs (13), (25)-(27)
+    and the exact δ_max of (20).
 
     Returns a dict with ``status``, ``P`` (K+1, n, n), ``delta_max`` (eq. (20), exact),
     ``Ma`` (n, n), ``theta_e``, ``controller`` (the fixed-gain law (16) with δ = δ_max,
     a FeedbackLaw for u_max = 700 N, None unless certified), ``gain`` (its row g:
     u = −700·sat(g·x), 1/unit of state), ``engine`` and ``repr``.
     """
-    from .controllers import FeedbackLaw
+    from .synthesis import theorem1
     system = _example_system()
     Ma = np.diag(np.asarray(Ma, dtype=float)) if np.ndim(Ma) == 1 else np.asarray(Ma, dtype=float)
-    try:
-        from .synthesis import theorem1
-    except ImportError:
-        theorem1 = None
-    if theorem1 is not None:
-        d = theorem1(system, -theta_e, theta_e, Ma, normalization=normalization)
-        status, P, dmax, engine = d.status, d.P, float(d.delta_max), "synthesis.theorem1"
-        law = d.controller(u_max=700.0) if status == "certified" else None
-    else:
-        from .lab import delta_max_exact
-        from .stability import aqs
-        d = aqs(system, -theta_e, theta_e, relax=True, Ma=Ma, normalization=normalization)
-        status, P, engine = d.status, d.P, "stability.aqs + lab.delta_max_exact"
-        dmax = delta_max_exact(system, P, Ma, -theta_e, theta_e) if status == "certified" else float("nan")
-        law = (FeedbackLaw(dmax * (np.asarray(P[0]) @ system.B) / 700.0, 700.0, "sat", "proposed")
-               if status == "certified" and np.isfinite(dmax) else None)
+    # the paper's example: Remark 2's relaxation, as LMI Lab would have been given it
+    d = theorem1(system, -theta_e, theta_e, Ma, relax=True, normalization=normalization)
+    status, P, dmax, engine = d.status, d.P, float(d.delta_max), "synthesis.theorem1 (relaxed)"
+    law = d.controller(u_max=700.0) if status == "certified" else None
     return {"status": status, "P": None if P is None else np.asarray(P), "delta_max": dmax, "Ma": Ma,
             "theta_e": float(theta_e), "controller": law,
             "gain": None if law is None else np.asarray(law.gain), "engine": engine, "repr": repr(d)}
