@@ -5,8 +5,9 @@ Two faces of one experiment:
 * :class:`Lab` — ipywidgets for a kernel: six θ sliders (the *actual* building, eq. (29)),
   θ_e (the design box |θ_i| ≤ θ_e of (3)), μ_a (M_a = μ_a·D of (19), D = I or the shape of the
   paper's diag(5e5, 5e5, 5e5, 5e2, 5e2, 5e2)), δ as a fraction of δ_max (20), the
-  normalisation of P and the record. On a change it re-solves Theorem 1 only when the
-  design inputs changed (θ_e, M_a, normalisation; everything else comes from caches),
+  normalisation of P, the LMIs (Theorem 1's own or Remark 2's relaxation) and the record.
+  On a change it re-solves Theorem 1 only when the design inputs changed (θ_e, M_a,
+  normalisation, LMIs; everything else comes from caches),
   re-simulates, and redraws in place the drift of story 1, the absolute acceleration of
   story 3 and the force (as Figs. 2 and 3), a peak table against no control and the LQR,
   and a status line. The figures are hand-written SVG inside an ``ipywidgets.HTML``: no
@@ -42,7 +43,7 @@ from .ground import el_centro
 from .simulate import simulate
 
 __all__ = ["Design", "Run", "Lab", "theorem1_design", "delta_max_exact", "MA_SHAPES", "NORMALIZATION_LABELS",
-           "twin_grid", "twin_figure", "twin_html", "PAPER_MA"]
+           "LMI_LABELS", "twin_grid", "twin_figure", "twin_html", "PAPER_MA"]
 
 PAPER_MA = (5e5, 5e5, 5e5, 5e2, 5e2, 5e2)
 #: shape D of M_a = μ_a·D; the paper's preset is μ_a = 5e5 with the "paper" shape
@@ -50,6 +51,9 @@ MA_SHAPES = {"identity": (1.0,) * 6, "paper": tuple(v / 5e5 for v in PAPER_MA)}
 #: normalisations of P offered by the lab (names of the LMI engine)
 NORMALIZATION_LABELS = {"radius": "bounded P (paper: LMI Lab radius 1e9)",
                         "min_trace": "scale-free (smallest trace P0)"}
+#: which LMIs certify the design: Theorem 1's own, with (15) solved exactly as equalities
+#: (fast), or Remark 2's relaxation with free N_i ⪰ 0 (what LMI Lab was given; slower)
+LMI_LABELS = {"exact": "Theorem 1: (13), (15), (19)", "relaxed": "Remark 2: (13), (25)-(27)"}
 RECORD_LABELS = {"chopra": "El Centro, Chopra (0.02 s)", "peer": "El Centro, PEER RSN6 (0.01 s)"}
 THETA_NAMES = ("k1", "k2", "k3", "c1", "c2", "c3")
 FREE_DECAY = 5.0          # s of rest appended to the record: does the response die out?
@@ -60,7 +64,7 @@ STATUS_COLORS = {"certified": "#1a7f37", "infeasible": "#b42318", "inconclusive"
 # ----------------------------------------------------------------------------- designs
 @dataclass(frozen=True, eq=False)
 class Design:
-    """The outcome of Theorem 1 for one (θ_e, M_a, normalisation), reduced to what the lab needs.
+    """The outcome of Theorem 1 for one (θ_e, M_a, normalisation, LMIs), reduced to what the lab needs.
 
     Attributes
     ----------
@@ -78,6 +82,8 @@ class Design:
         Why the status is what it is (shown in the lab).
     solve_time : float
         Wall-clock time of the solve (s).
+    lmis : {"exact", "relaxed"}
+        Theorem 1's LMIs (13), (15), (19) or Remark 2's (13), (25)-(27).
     """
 
     status: str
@@ -88,6 +94,7 @@ class Design:
     switching: np.ndarray | None = field(default=None, repr=False)
     message: str = ""
     solve_time: float = float("nan")
+    lmis: str = "exact"
 
     @property
     def usable(self) -> bool:
@@ -106,7 +113,7 @@ class Design:
     def __repr__(self):
         dm = f", δ_max={self.delta_max:.4g}" if np.isfinite(self.delta_max) else ""
         return (f"Design({self.status}: |θ_i| ≤ {self.theta_e:g}, M_a=diag{tuple(float(f'{m:.3g}') for m in self.Ma)}, "
-                f"[{self.normalization}]{dm}, {self.solve_time:.3f} s)")
+                f"[{self.normalization}, {self.lmis}]{dm}, {self.solve_time:.3f} s)")
 
 
 def delta_max_exact(system: AffineSystem, P, Ma, lower, upper) -> float:
@@ -118,35 +125,38 @@ def delta_max_exact(system: AffineSystem, P, Ma, lower, upper) -> float:
     return delta_max(system, P, Ma, lower, upper)
 
 
-def theorem1_design(system: AffineSystem, theta_e: float, Ma, normalization: str = "min_trace") -> Design:
+def theorem1_design(system: AffineSystem, theta_e: float, Ma, normalization: str = "min_trace",
+                    lmis: str = "exact") -> Design:
     """Solve Theorem 1 on the box |θ_i| ≤ θ_e with M_a = diag(Ma); never raises on solver trouble.
 
-    Calls :func:`robsat_lib.synthesis.theorem1` (relaxed LMIs (25)-(27), exact δ_max). Any
-    exception becomes an "inconclusive" Design with the message.
+    Calls :func:`robsat_lib.synthesis.theorem1` (``lmis="exact"``: (13), (15), (19);
+    ``"relaxed"``: Remark 2's (13), (25)-(27)) and its exact δ_max. Any exception becomes an
+    "inconclusive" Design with the message.
     """
     from .synthesis import theorem1
+    if lmis not in LMI_LABELS:
+        raise ValueError(f"lmis must be one of {list(LMI_LABELS)}, got {lmis!r}")
     Ma = tuple(float(m) for m in np.broadcast_to(np.asarray(Ma, dtype=float), (system.n,)))
     te = float(theta_e)
     t0 = time.perf_counter()
+    out = functools.partial(Design, theta_e=te, Ma=Ma, normalization=normalization, lmis=lmis)
     try:
-        d = theorem1(system, -te, te, np.diag(Ma), normalization=normalization)
+        d = theorem1(system, -te, te, np.diag(Ma), relax=lmis == "relaxed", normalization=normalization)
         msg = d.certificate.message
         if d.status != "certified":
-            return Design(d.status, te, Ma, normalization, message=msg or d.status,
-                          solve_time=time.perf_counter() - t0)
+            return out(d.status, message=msg or d.status, solve_time=time.perf_counter() - t0)
         P = np.asarray(d.P, dtype=float)
         dmax = float(d.delta_max)
         sw = P[0] @ system.B
         sw.setflags(write=False)
         if not (np.isfinite(dmax) and dmax > 0):
-            return Design("inconclusive", te, Ma, normalization, dmax, sw,
-                          f"certified P but δ_max={dmax:.3g}: (20) gives no usable δ",
-                          time.perf_counter() - t0)
-        return Design("certified", te, Ma, normalization, dmax, sw, msg, time.perf_counter() - t0)
+            return out("inconclusive", delta_max=dmax, switching=sw,
+                       message=f"certified P but δ_max={dmax:.3g}: (20) gives no usable δ",
+                       solve_time=time.perf_counter() - t0)
+        return out("certified", delta_max=dmax, switching=sw, message=msg, solve_time=time.perf_counter() - t0)
     except Exception as exc:  # solver trouble is never a verdict, and never a traceback in the lab
-        return Design("inconclusive", te, Ma, normalization,
-                      message=f"the LMI engine raised {type(exc).__name__}: {exc}",
-                      solve_time=time.perf_counter() - t0)
+        return out("inconclusive", message=f"the LMI engine raised {type(exc).__name__}: {exc}",
+                   solve_time=time.perf_counter() - t0)
 
 
 @functools.lru_cache(maxsize=1)
@@ -156,15 +166,15 @@ def _paper_building() -> AffineSystem:
 
 
 @cached
-def _design_on_disk(theta_e: float, Ma: tuple, normalization: str) -> Design:
-    return theorem1_design(_paper_building(), theta_e, Ma, normalization)
+def _design_on_disk(theta_e: float, Ma: tuple, normalization: str, lmis: str) -> Design:
+    return theorem1_design(_paper_building(), theta_e, Ma, normalization, lmis)
 
 
-def _default_designer(system, theta_e, Ma, normalization):
+def _default_designer(system, theta_e, Ma, normalization, lmis="exact"):
     """Theorem 1 behind the disk cache for the paper's building; a direct solve otherwise."""
     if _same_system(system, _paper_building()):
-        return _design_on_disk(float(theta_e), tuple(Ma), normalization)
-    return theorem1_design(system, theta_e, Ma, normalization)
+        return _design_on_disk(float(theta_e), tuple(Ma), normalization, lmis)
+    return theorem1_design(system, theta_e, Ma, normalization, lmis)
 
 
 def _same_system(a, b):
@@ -347,14 +357,14 @@ class Lab:
     ----------
     system : AffineSystem, optional
         Default: the paper's building, :func:`three_story`.
-    theta_e, mu_a, ma_shape, delta_fraction, normalization, record :
+    theta_e, mu_a, ma_shape, delta_fraction, normalization, lmis, record :
         Initial values of the controls (defaults: the paper's design, θ_e = 0.4 and its M_a,
-        δ = δ_max, the scale-free normalisation, Chopra's record).
+        δ = δ_max, the scale-free normalisation, Theorem 1's own LMIs, Chopra's record).
     u_max : float
         Force limit (N).
     h : float
         Simulation sub-step (s).
-    designer : callable(system, theta_e, Ma (n,), normalization) → Design, optional
+    designer : callable(system, theta_e, Ma (n,), normalization, lmis) → Design, optional
         Solves Theorem 1; default :func:`theorem1_design` behind a disk cache. Tests pass a
         counting mock here.
     lqr : FeedbackLaw or callable(record) → FeedbackLaw, optional
@@ -375,8 +385,8 @@ class Lab:
     """
 
     def __init__(self, system=None, *, theta_e=0.4, mu_a=5e5, ma_shape="paper", delta_fraction=1.0,
-                 normalization="min_trace", record="chopra", u_max=700.0, h=1e-3, pga_g=0.112,
-                 designer=None, lqr=None):
+                 normalization="min_trace", lmis="exact", record="chopra", u_max=700.0, h=1e-3,
+                 pga_g=0.112, designer=None, lqr=None):
         import ipywidgets as W
 
         self.system = _paper_building() if system is None else system
@@ -384,6 +394,8 @@ class Lab:
             raise ValueError(f"normalization must be one of {list(NORMALIZATION_LABELS)}, got {normalization!r}")
         if ma_shape not in MA_SHAPES:
             raise ValueError(f"ma_shape must be one of {list(MA_SHAPES)}, got {ma_shape!r}")
+        if lmis not in LMI_LABELS:
+            raise ValueError(f"lmis must be one of {list(LMI_LABELS)}, got {lmis!r}")
         if record not in RECORD_LABELS:
             raise ValueError(f"record must be one of {list(RECORD_LABELS)}, got {record!r}")
         self.u_max, self.h, self.pga_g = float(u_max), float(h), float(pga_g)
@@ -419,6 +431,8 @@ class Lab:
                                             readout_format=".2f", style=style, layout=lay)
         self.normalization = W.Dropdown(options=[(v, k) for k, v in NORMALIZATION_LABELS.items()],
                                         value=normalization, description="P", style=style, layout=lay)
+        self.lmis = W.Dropdown(options=[(v, k) for k, v in LMI_LABELS.items()], value=lmis,
+                               description="LMIs", style=style, layout=lay)
         self.record = W.Dropdown(options=[(v, k) for k, v in RECORD_LABELS.items()], value=record,
                                  description="record", style=style, layout=lay)
         self.status = W.HTML(layout=W.Layout(width="760px"))
@@ -429,16 +443,18 @@ class Lab:
             s.observe(self._on_theta, names="value")
         for w in (self.link_k, self.link_c):
             w.observe(self._on_link, names="value")
-        for w in (self.theta_e, self.mu_a, self.ma_shape, self.delta_fraction, self.normalization, self.record):
+        for w in (self.theta_e, self.mu_a, self.ma_shape, self.delta_fraction, self.normalization, self.lmis,
+                  self.record):
             w.observe(self._on_change, names="value")
         self.paper_button.on_click(self._on_paper)
 
         plant = W.VBox([W.HTML("<b>actual building θ</b>"), *self.theta, self.link_k, self.link_c])
         design = W.VBox([W.HTML("<b>design (Theorem 1)</b>"), self.theta_e, self.mu_a, self.ma_shape,
-                         self.paper_button, self.delta_fraction, self.normalization, self.record])
+                         self.paper_button, self.delta_fraction, self.normalization, self.lmis, self.record])
         self.widget = W.VBox([W.HBox([plant, design]), self.status, self.figure, self.table])
         self._initial = {"theta": 0.0, "theta_e": theta_e, "mu_a": mu_a, "ma_shape": ma_shape,
-                         "delta_fraction": delta_fraction, "normalization": normalization, "record": record,
+                         "delta_fraction": delta_fraction, "normalization": normalization, "lmis": lmis,
+                         "record": record,
                          "link_k": False, "link_c": False}
         self.update()
 
@@ -447,7 +463,7 @@ class Lab:
         """Set several controls at once with a single update, e.g. ``lab.set(theta_e=0.2, mu_a=1e3)``.
 
         Keys: ``theta`` (scalar or 6 values), ``theta_e``, ``mu_a``, ``ma_shape``, ``delta_fraction``,
-        ``normalization``, ``record``, ``link_k``, ``link_c``. Returns the kind of update.
+        ``normalization``, ``lmis``, ``record``, ``link_k``, ``link_c``. Returns the kind of update.
         """
         self._busy = True
         try:
@@ -455,8 +471,8 @@ class Lab:
                 if key == "theta":
                     for sl, v in zip(self.theta, np.broadcast_to(np.asarray(val, dtype=float), (6,))):
                         sl.value = float(v)
-                elif key in ("theta_e", "mu_a", "ma_shape", "delta_fraction", "normalization", "record",
-                             "link_k", "link_c"):
+                elif key in ("theta_e", "mu_a", "ma_shape", "delta_fraction", "normalization", "lmis",
+                             "record", "link_k", "link_c"):
                     getattr(self, key).value = val
                 else:
                     raise ValueError(f"unknown control {key!r}")
@@ -478,7 +494,7 @@ class Lab:
         return {"theta": tuple(round(float(s.value), 6) for s in self.theta),
                 "theta_e": round(float(self.theta_e.value), 6), "mu_a": float(f"{self.mu_a.value:.6g}"),
                 "ma_shape": self.ma_shape.value, "delta_fraction": round(float(self.delta_fraction.value), 6),
-                "normalization": self.normalization.value, "record": self.record.value}
+                "normalization": self.normalization.value, "lmis": self.lmis.value, "record": self.record.value}
 
     def Ma(self, setting=None) -> tuple:
         s = setting or self.setting()
@@ -546,18 +562,18 @@ class Lab:
             self._motions[key] = law
         return self._motions[key]
 
-    def get_design(self, theta_e, Ma, normalization) -> tuple:
+    def get_design(self, theta_e, Ma, normalization, lmis="exact") -> tuple:
         """(Design, from_cache) for the design inputs; solves Theorem 1 only on a cache miss."""
         def solve():
             self.n_solves += 1
-            self.status.value = (f"<span style='color:#666'>solving Theorem 1 on |θ_i| ≤ {theta_e:g} "
+            self.status.value = (f"<span style='color:#666'>solving {LMI_LABELS[lmis]} on |θ_i| ≤ {theta_e:g} "
                                  f"({NORMALIZATION_LABELS[normalization]})…</span>")
             try:
-                return self.designer(self.system, theta_e, Ma, normalization)
+                return self.designer(self.system, theta_e, Ma, normalization, lmis)
             except Exception as exc:  # a message in the lab, never a traceback
-                return Design("inconclusive", theta_e, tuple(Ma), normalization,
+                return Design("inconclusive", theta_e, tuple(Ma), normalization, lmis=lmis,
                               message=f"the designer raised {type(exc).__name__}: {exc}")
-        return self._designs.get_or((theta_e, tuple(Ma), normalization), solve)
+        return self._designs.get_or((theta_e, tuple(Ma), normalization, lmis), solve)
 
     def get_run(self, kind, theta, record, law=None) -> Run:
         key = (kind, theta, record, None if law is None else law.gain.tobytes())
@@ -573,7 +589,7 @@ class Lab:
         t0 = time.perf_counter()
         s = self.setting()
         Ma = self.Ma(s)
-        design, hit = self.get_design(s["theta_e"], Ma, s["normalization"])
+        design, hit = self.get_design(s["theta_e"], Ma, s["normalization"], s["lmis"])
         self.design = design
         kind = "cache" if hit else "solve"
         theta = s["theta"]
@@ -618,7 +634,7 @@ class Lab:
         col = STATUS_COLORS.get(design.status, "#000")
         Ma = self.Ma(s)
         head = (f"<span class='robsat-status' data-status='{design.status}' style='color:{col};font-weight:bold'>"
-                f"{design.status.upper()}</span> — Theorem 1 on |θ_i| ≤ {s['theta_e']:g}, "
+                f"{design.status.upper()}</span> — {LMI_LABELS[s['lmis']]} on |θ_i| ≤ {s['theta_e']:g}, "
                 f"M_a = diag({', '.join(f'{m:.3g}' for m in Ma)}), {NORMALIZATION_LABELS[s['normalization']]}")
         if design.usable:
             g = s["delta_fraction"] * design.delta_max * np.asarray(design.switching)
@@ -659,7 +675,7 @@ def _quantize(y):
 def twin_grid(theta_e_values=(0.1, 0.3, 0.5, 0.7), mu_a_values=(5e3, 5e4, 5e5),
               theta_cases=(("nominal", 0.0), ("θ = +0.4", 0.4), ("θ = −0.4", -0.4)),
               ma_shape="paper", normalization="min_trace", record="chopra", u_max=700.0, pga_g=0.112,
-              h=1e-3, progress=True, designer=None) -> dict:
+              h=1e-3, progress=True, designer=None, lmis="exact") -> dict:
     """Designs and responses over θ_e × μ_a × θ cases for the kernel-free twin (cached on disk).
 
     Each design uses δ = δ_max. Traces are downsampled to ``PLOT_STEP`` (quantised to int16 only
@@ -685,7 +701,7 @@ def twin_grid(theta_e_values=(0.1, 0.3, 0.5, 0.7), mu_a_values=(5e3, 5e4, 5e5),
         drow, prow = [], []
         for mu in mu_a_values:
             Ma = tuple(float(f"{mu * d:.6g}") for d in shape)
-            d = (designer or _default_designer)(system, float(te), Ma, normalization)
+            d = (designer or _default_designer)(system, float(te), Ma, normalization, lmis)
             drow.append({"status": d.status, "delta_max": float(d.delta_max), "message": d.message,
                          "gain": float(np.linalg.norm(d.delta_max * np.asarray(d.switching))) if d.usable else float("nan")})
             prow.append([_run(system, d.law(1.0, u_max), motion, np.full(6, th), u_max, h) if d.usable else None
@@ -697,7 +713,7 @@ def twin_grid(theta_e_values=(0.1, 0.3, 0.5, 0.7), mu_a_values=(5e3, 5e4, 5e5),
     return {"t": base[0][0].t, "theta_e": list(theta_e_values), "mu_a": list(mu_a_values),
             "cases": [c for c, _ in theta_cases], "case_theta": [th for _, th in theta_cases],
             "designs": designs, "base": base, "prop": prop, "ma_shape": ma_shape,
-            "normalization": normalization, "record": record}
+            "normalization": normalization, "lmis": lmis, "record": record}
 
 
 def _pack(run):

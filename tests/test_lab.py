@@ -33,16 +33,16 @@ class FakeDesigner:
         self.calls = []
         self.limit, self.raise_above = limit, raise_above
 
-    def __call__(self, system, theta_e, Ma, normalization):
-        self.calls.append((theta_e, tuple(Ma), normalization))
+    def __call__(self, system, theta_e, Ma, normalization, lmis="exact"):
+        self.calls.append((theta_e, tuple(Ma), normalization, lmis))
         if self.raise_above is not None and theta_e > self.raise_above:
             raise RuntimeError("solver exploded")
         if theta_e > self.limit:
-            return L.Design("infeasible", theta_e, tuple(Ma), normalization,
+            return L.Design("infeasible", theta_e, tuple(Ma), normalization, lmis=lmis,
                             message="the solver proved the LMIs infeasible")
         P0 = np.diag([2e6, 1e6, 1e6, 1e3, 1e3, 1e3])
         return L.Design("certified", theta_e, tuple(Ma), normalization, 400.0 / (1 + 5 * theta_e),
-                        P0 @ system.B, "fake", 0.0)
+                        P0 @ system.B, "fake", 0.0, lmis)
 
 
 def fixed_lqr(record):
@@ -100,6 +100,9 @@ def test_mu_a_and_normalization_are_design_inputs(lab, fake):
     assert fake.calls[-1][2] == "radius" and len(fake.calls) == 3
     lab.delta_fraction.value = 0.5        # δ is not a design input of the LMIs
     assert len(fake.calls) == 3
+    lab.lmis.value = "relaxed"            # Remark 2's LMIs are another design
+    assert fake.calls[-1][3] == "relaxed" and len(fake.calls) == 4
+    assert "Remark 2" in lab.status.value
 
 
 def test_paper_button_sets_the_papers_Ma_in_one_update(fake):
@@ -140,6 +143,14 @@ def test_theorem1_design_turns_engine_exceptions_into_inconclusive(monkeypatch):
     assert d.status == "inconclusive" and "LinAlgError" in d.message and not d.usable
     with pytest.raises(ValueError, match="inconclusive"):
         d.law()
+
+
+@pytest.mark.parametrize("lmis", ["exact", "relaxed"])
+def test_theorem1_design_certifies_the_papers_design_with_either_set_of_lmis(lmis):
+    d = L.theorem1_design(SYSTEM, 0.4, L.PAPER_MA, "min_trace", lmis)
+    assert d.status == "certified" and d.usable and d.lmis == lmis, d.message
+    with pytest.raises(ValueError, match="lmis"):
+        L.theorem1_design(SYSTEM, 0.4, L.PAPER_MA, "min_trace", "loose")
 
 
 def test_theta_outside_the_certified_box_is_flagged_with_what_the_simulation_shows(lab):
