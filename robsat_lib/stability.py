@@ -335,11 +335,10 @@ def check_certificate(system: AffineSystem, lower, upper, P, N=None, Ma=None) ->
 
 def _unstable_vertex(system, V):
     """Index of a vertex whose A(ω) is not Hurwitz (max Re λ ≥ −1e-12·|A|), or None."""
-    for k, w in enumerate(V):
-        A = system.A(w)
-        if np.max(np.linalg.eigvals(A).real) >= -1e-12 * max(1.0, np.linalg.norm(A, 2)):
-            return k
-    return None
+    A = system.A0[None] + np.tensordot(V, system.A_i, axes=1)            # every vertex at once
+    size = np.maximum(1.0, np.linalg.norm(A, "fro", axis=(1, 2)))         # ≥ the 2-norm: safe side
+    bad = np.flatnonzero(np.linalg.eigvals(A).real.max(axis=1) >= -1e-12 * size)
+    return int(bad[0]) if bad.size else None
 
 
 def _init_structure(prob, system, quadratic, relax, normalization, radius, with_Ma, positivity):

@@ -70,16 +70,19 @@ def delta_max(system: AffineSystem, P, Ma, lower, upper) -> float:
     if not np.any(M):
         return 0.0
     P = np.asarray(P, dtype=float)
-    # congruence by T = diag(1/|B|-free balancing): use M's own scale to keep eigh well conditioned
+    # M_a + δS ≻ 0 ⟺ I + δ L⁻¹SL⁻ᵀ ≻ 0 with M_a = LLᵀ (after a diagonal scaling that keeps the
+    # Cholesky factor well conditioned): δ_max = 1/λ_max(−L⁻¹SL⁻ᵀ) over the vertices, all at once
     d = 1.0 / np.sqrt(np.diag(M))
-    Ms = M * d[:, None] * d[None, :]
-    best = np.inf
-    for w in system.vertices(lo, up):
-        S = _S(system, P, w) * d[:, None] * d[None, :]
-        lam = sla.eigh(-S, Ms, eigvals_only=True)[-1]
-        if lam > 0:
-            best = min(best, 1.0 / lam)
-    return float(best)
+    L = np.linalg.cholesky(M * d[:, None] * d[None, :])
+    V = system.vertices(lo, up)
+    P0B = P[0] @ system.B                                             # (n,)
+    b = (P[0][None] + np.tensordot(V, P[1:], axes=1)) @ system.B      # (V, n): P(ω)B
+    Li = sla.solve_triangular(L, np.eye(system.n), lower=True) * d[None, :]   # L⁻¹ D
+    x, y = Li @ P0B, b @ Li.T                                          # L⁻¹D P0B and L⁻¹D P(ω)B
+    S = x[None, :, None] * y[:, None, :]
+    lam = np.linalg.eigvalsh(-(S + np.swapaxes(S, 1, 2)))[:, -1]
+    pos = lam[lam > 0]
+    return float(1.0 / pos.max()) if pos.size else float("inf")
 
 
 def condition20_margin(system: AffineSystem, P, Ma, lower, upper, delta: float) -> float:
