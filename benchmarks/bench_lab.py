@@ -15,7 +15,10 @@ computes δ_max and runs the three simulations. Both run in this process, one af
 The lab's design cache on disk is bypassed (its designer solves every time) so (b) measures a
 real solve. Browser rendering is not included (see tests/test_browser_lab.py for the page).
 
-Run:  .venv/bin/python benchmarks/bench_lab.py [--n 9] [--baseline-n 3]
+``--lmis`` picks the lab's LMIs ("exact": Theorem 1's (13), (15), (19), the default; "relaxed":
+Remark 2's (13), (25)-(27)); the baseline solves the same LMIs.
+
+Run:  .venv/bin/python benchmarks/bench_lab.py [--n 9] [--baseline-n 3] [--lmis exact]
 """
 from __future__ import annotations
 
@@ -31,15 +34,15 @@ from robsat_lib import lab as L
 from robsat_lib.stability import CvxpyLMIProblem as FreshProblem   # the baseline: cvxpy from scratch
 
 
-def solving_designer(system, theta_e, Ma, normalization):
+def solving_designer(system, theta_e, Ma, normalization, lmis="exact"):
     """Theorem 1 every time (no disk cache): what a fresh design change costs."""
-    return L.theorem1_design(system, theta_e, Ma, normalization)
+    return L.theorem1_design(system, theta_e, Ma, normalization, lmis)
 
 
-def naive_update(lab, theta, theta_e, Ma, normalization="min_trace"):
+def naive_update(lab, theta, theta_e, Ma, normalization="min_trace", lmis="exact"):
     """A cache-free callback: fresh cvxpy build + solve, exact δ_max, three simulations."""
     system = lab.system
-    prob = FreshProblem(system, relax=True, normalization=normalization, with_Ma=True)
+    prob = FreshProblem(system, relax=lmis == "relaxed", normalization=normalization, with_Ma=True)
     cert = prob.solve(-theta_e, theta_e, Ma=np.diag(Ma))
     motion = lab._motion("chopra")
     runs = [L._run(system, None, motion, np.asarray(theta), lab.u_max, lab.h),
@@ -61,14 +64,16 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=9, help="samples per kind of change")
     ap.add_argument("--baseline-n", type=int, default=3, help="samples of the naive baseline")
+    ap.add_argument("--lmis", choices=list(L.LMI_LABELS), default="exact", help="the lab's LMIs")
     args = ap.parse_args()
 
     t0 = time.perf_counter()
-    lab = L.Lab(designer=solving_designer, normalization="min_trace")   # paper's design
+    lab = L.Lab(designer=solving_designer, normalization="min_trace", lmis=args.lmis)   # paper's design
     t_build = time.perf_counter() - t0
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
           f"lab built in {t_build:.2f} s (first compile of the LMI problem, LQR, numba); "
-          f"opening design: {lab.design}")
+          f"opening design: {lab.design}; LMIs: {L.LMI_LABELS[args.lmis]}; "
+          f"load average {os.getloadavg()[0]:.2f}")
 
     # warm-up: one change of each kind
     lab.theta[0].value = 0.05
@@ -105,7 +110,7 @@ def main():
     base = []
     for k in range(args.baseline_n):
         Ma = tuple(10 ** (4 + 0.5 * k) * d for d in L.MA_SHAPES["paper"])
-        base.append(timed(lambda: naive_update(lab, (0.1 * k,) * 6, 0.4, Ma)))
+        base.append(timed(lambda: naive_update(lab, (0.1 * k,) * 6, 0.4, Ma, lmis=args.lmis)))
 
     med = {k: statistics.median(v) for k, v in (("a", a), ("b", b), ("c", c), ("base", base))}
     print(f"\nmedian latency, slider assignment → figure/table/status updated ({args.n} samples each):")
