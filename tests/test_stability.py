@@ -173,8 +173,14 @@ def test_a_full_rank_parameter_keeps_the_cone(one_story):
     assert aqs(s, -1.5, 0.5, relax=False).status == "infeasible"    # (1+θ) < 0 at a vertex
 
 
-def test_exact_multiconvexity_reaches_table1s_first_row(building):
-    """θ ∈ [−0.99, 150]^6 (μ_a = 0, Table 1 reports 175): certified by (13)-(15) themselves."""
-    c = aqs(building, -0.99, 150.0, relax=False)
-    assert c.status == "certified", c.message
-    assert check_certificate(building, -0.99, 150.0, c.P).margin > 0
+def test_exact_multiconvexity_reaches_table1s_first_row_monotonically(building):
+    """θ ∈ [−0.99, θ̄]^6 (μ_a = 0; Table 1 reports θ̄ = 175): every box on the way is certified.
+
+    A nested family of boxes must not flip between verdicts: this is what makes Table 1's
+    bisection meaningful (with (15) as a PSD cone, CvxpyLMIProblem, Clarabel already calls
+    θ̄ = 8 "infeasible": a wrong claim, since θ̄ = 150 has a certificate).
+    """
+    for ub in (0.5, 2.0, 8.0, 30.0, 100.0, 150.0):
+        c = aqs(building, -0.99, ub, relax=False)
+        assert c.status == "certified", (ub, c.message)
+        assert check_certificate(building, -0.99, ub, c.P).margin > 0
