@@ -871,8 +871,12 @@ class LMIProblem:
             x = np.array(sol.x)
             if not np.all(np.isfinite(x)):
                 continue
-            # whatever the status, the point is worth our own check: only the check certifies
+            # whatever the status, the point is worth our own check: only the check certifies.
+            # Not for "radius", whose scaling to R trusts the objective t = ‖x‖ of a converged solve.
             converged = status in ("Solved", "AlmostSolved")
+            if not converged and self.normalization == "radius":
+                last = f"Clarabel stopped with {status}"
+                continue
             cert = _finish(self, ctx, *self._matrices(x, cscale), "CLARABEL", solver_time,
                            float(sol.obj_val) * cscale, margin_tol,
                            objective_low=float(sol.obj_val_dual) * cscale if converged else None)
