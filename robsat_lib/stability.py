@@ -62,6 +62,7 @@ Numerics (see DESIGN.md, "Numerics that matter")
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -848,7 +849,7 @@ class LMIProblem:
         if self.relax_mode == "fixed":
             Cv = Cv + (V ** 2 @ self.lam)[:, None, None] * self._D[None] / cscale
         A, b, cones = self._assemble(V, Cv, cscale)
-        tries, solver_time, last = [], 0.0, None
+        tries, solver_time, last, unconverged = [], 0.0, None, None
         for opts in _ATTEMPTS:
             opts = {**opts, **settings}
             label = opts["direct_solve_method"] + ("" if opts.get("iterative_refinement_enable", True) else "-noIR")
@@ -880,9 +881,14 @@ class LMIProblem:
             cert = _finish(self, ctx, *self._matrices(x, cscale), "CLARABEL", solver_time,
                            float(sol.obj_val) * cscale, margin_tol,
                            objective_low=float(sol.obj_val_dual) * cscale if converged else None)
-            if cert.status == "certified" or (converged and cert.status == "infeasible"):
-                return cert
+            if converged and cert.status in ("certified", "infeasible"):
+                return dataclasses.replace(cert, message=cert.message + " (Clarabel " + "; ".join(tries) + ")")
+            if cert.status == "certified" and unconverged is None:
+                unconverged = cert      # a proof, but maybe not the normalisation's optimum: last resort
             last = cert.message
+        if unconverged is not None:
+            return dataclasses.replace(unconverged, message=unconverged.message + " (Clarabel " + "; ".join(tries)
+                                       + "; a feasible point, not necessarily the optimum of the normalisation)")
         return Certificate("inconclusive", None, float("nan"), "CLARABEL", time.perf_counter() - t0, method,
                            lo, up, message="Clarabel returned " + "; ".join(tries) + (f" ({last})" if last else ""),
                            solver_time=solver_time)
