@@ -266,21 +266,59 @@ def fig4_curve(theta_es=(0.1, 0.2, 0.3, 0.4), Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2),
             "status": [r["status"] for r in rows]}
 
 
+def _search_summary(r) -> dict:
+    """The picklable essentials of a :class:`robsat_lib.stability.BoxSearch`."""
+    c = r.certificate
+    n = len(r.steps)
+    return {"upper": r.upper, "lower": r.lower, "steps": list(r.steps), "n_solves": n, "elapsed": r.elapsed,
+            "per_solve": r.elapsed / max(n, 1), "method": r.method,
+            "margin": float("nan") if c is None else float(c.margin)}
+
+
 @cached
-def table1_bounds(mu_as=(0.0, 10.0), lower: float = -0.99, upper_bracket=(1.0, 1000.0), rtol: float = 0.25,
-                  relax="scalar", margin_tol: float = 1e-12) -> dict:
+def _table1_row(mu_a: float, lower: float, upper_bracket: tuple, rtol: float, relax, ma_margin) -> dict:
+    """One row of Table 1 (called by :func:`table1_bounds` with canonical positional arguments,
+    so that chapters asking for the same row share one cache entry)."""
+    from .synthesis import bounds_table
+    extra = {} if ma_margin is None else {"ma_margin": float(ma_margin)}
+    (_, r), = bounds_table(three_story(), mus=(mu_a,), lower=lower, normalization="min_trace", relax=relax,
+                           upper_bracket=upper_bracket, rtol=rtol, progress=False, **extra)
+    return _search_summary(r)
+
+
+@cached
+def table1_bounds(mu_as=(0.0, 10.0, 50.0, 100.0, 500.0), lower: float = -0.99, upper_bracket=(0.5, 1000.0),
+                  rtol: float = 2e-2, relax=False, ma_margin: float | None = None) -> dict:
     """Table 1: the largest certified θ̄ with θ̲ = ``lower`` for M_a = μ_a I (μ_a = 0: plain AQS, law (12)).
 
-    Bisection of :func:`stability.largest_box` (geometric, relative tolerance ``rtol`` — coarse
-    on purpose, each solve of a large box takes seconds), min-trace normalisation.
-    Returns {μ_a: {"upper", "steps" [(θ̄, verdict)], "elapsed"}}.
+    Each row is :func:`robsat_lib.synthesis.bounds_table` (the search of
+    :func:`robsat_lib.stability.largest_box`: a geometric grid from the top of
+    ``upper_bracket`` down, then bisection to relative width ``rtol``), min-trace P.
+
+    Parameters
+    ----------
+    mu_as : tuple of float
+        The μ_a of the rows (0 gives the gain-scheduled law's box, no M_a).
+    relax : bool, "scalar" or tuple
+        False (default): Theorem 1's own LMIs (13), (15), (19), with (15) as linear equalities.
+        True: Remark 2's (13), (25)-(27) with N_i free; "scalar": N_i = λ_i I.
+    ma_margin : float or None
+        ε of the strict (19), L + M̃_a ⪯ −ε‖M̃_a‖I (engine default 1e-3 when None); ignored for
+        μ_a = 0, which has no M_a.
+
+    Returns
+    -------
+    dict
+        {μ_a: {"upper" (NaN if nothing was certified), "steps" [(θ̄, verdict)], "n_solves",
+        "elapsed" (s), "per_solve" (s), "margin" (numpy check margin of the last certificate),
+        "method"}}.
     """
-    from .stability import largest_box
+    lo_b, hi_b = map(float, upper_bracket)
+    relax = relax if isinstance(relax, (bool, str)) else tuple(np.atleast_1d(np.asarray(relax, float)).tolist())
     out = {}
-    for mu in mu_as:
-        r = largest_box(three_story(), lower=lower, relax=relax, Ma=float(mu) if mu else None,
-                        upper_bracket=upper_bracket, rtol=rtol, progress=False, margin_tol=margin_tol)
-        out[float(mu)] = {"upper": r.upper, "steps": list(r.steps), "elapsed": r.elapsed}
+    for mu in map(float, mu_as):
+        eps = None if (mu == 0 or ma_margin is None) else float(ma_margin)
+        out[mu] = _table1_row(mu, float(lower), (lo_b, hi_b), float(rtol), relax, eps)
     return out
 
 
@@ -605,6 +643,105 @@ def energy_lyapunov(system=None, eps: float = 1e-3) -> np.ndarray:
     return np.array([P0] + Pi)
 
 
+def rank_one_factors(Ai, rtol: float = 1e-12):
+    """u, v with A_i = u vᵀ for a rank-one matrix (the form of every A_i of the building, eq. (29)).
+
+    u is the column of A_i through its largest entry and v that entry's row divided by it, so
+    exact zeros of A_i stay exact zeros of u and v.
+
+    Raises
+    ------
+    ValueError
+        If ``Ai`` is zero or not of rank one to the relative tolerance ``rtol``.
+    """
+    Ai = np.asarray(Ai, dtype=float)
+    size = float(np.max(np.abs(Ai))) if Ai.size else 0.0
+    if Ai.ndim != 2 or size == 0:
+        raise ValueError(f"Ai must be a nonzero matrix, got shape {Ai.shape} with max |entry| {size}")
+    r, c = np.unravel_index(np.argmax(np.abs(Ai)), Ai.shape)
+    u, v = Ai[:, c].copy(), Ai[r, :] / Ai[r, c]
+    err = float(np.max(np.abs(Ai - np.outer(u, v))))
+    if err > rtol * size:
+        raise ValueError(f"Ai is not of rank one: |Ai - u vᵀ| = {err:.3g} > {rtol:g}·{size:.3g}")
+    return u, v
+
+
+def multiconvexity_report(system, P, rank_rtol: float = 1e-9) -> dict:
+    """(15) for each θ_i through the rank-one structure A_i = u vᵀ: C_i = A_iᵀP_i + P_iA_i = v wᵀ + w vᵀ.
+
+    With w = P_i u the nonzero eigenvalues of C_i are vᵀw ± ‖v‖‖w‖, so C_i ⪰ 0 exactly when w is
+    a non-negative multiple α_i v of v; C_i is then 2α_i v vᵀ, of rank one (or zero).
+
+    Parameters
+    ----------
+    system : AffineSystem
+        Every A_i must have rank one (:func:`rank_one_factors`).
+    P : array_like, shape (K+1, n, n)
+        P0 … PK (physical coordinates).
+    rank_rtol : float
+        Eigenvalues of C_i above ``rank_rtol``·max|eigenvalue| count towards its numerical rank.
+
+    Returns
+    -------
+    dict of arrays, shape (K,)
+        ``rank`` (numerical rank of C_i), ``lam_min``, ``lam_max`` (extreme eigenvalues of C_i
+        by numpy), ``predicted_min``, ``predicted_max`` (vᵀw ∓ ‖v‖‖w‖), ``cos_wv`` (cosine of the
+        angle between w and v, NaN if w = 0), ``alpha`` (vᵀw/‖v‖²) and ``rel_min`` (λ_min/max|λ|,
+        0 when C_i = 0).
+    """
+    P = np.asarray(P, dtype=float)
+    keys = ("rank", "lam_min", "lam_max", "predicted_min", "predicted_max", "cos_wv", "alpha", "rel_min")
+    out = {k: [] for k in keys}
+    for i, Ai in enumerate(system.A_i):
+        u, v = rank_one_factors(Ai)
+        w = P[i + 1] @ u
+        C = Ai.T @ P[i + 1] + P[i + 1] @ Ai
+        ev = np.linalg.eigvalsh(0.5 * (C + C.T))
+        big = float(np.max(np.abs(ev)))
+        nv, nw, vw = float(np.linalg.norm(v)), float(np.linalg.norm(w)), float(v @ w)
+        out["rank"].append(int(np.sum(np.abs(ev) > rank_rtol * big)) if big > 0 else 0)
+        out["lam_min"].append(float(ev[0]))
+        out["lam_max"].append(float(ev[-1]))
+        out["predicted_min"].append(vw - nv * nw)
+        out["predicted_max"].append(vw + nv * nw)
+        out["cos_wv"].append(vw / (nv * nw) if nw > 0 else float("nan"))
+        out["alpha"].append(vw / nv ** 2)
+        out["rel_min"].append(float(ev[0]) / big if big > 0 else 0.0)
+    return {k: np.array(val) for k, val in out.items()}
+
+
+@cached
+def multiconvexity_formulations(boxes: tuple = ((-0.4, 0.4), (-0.99, 10.0), (-0.99, 50.0), (-0.99, 113.3)),
+                                params: tuple | None = None) -> dict:
+    """The unrelaxed LMIs (13)-(15) on each box, with (15) as a PSD cone and as linear equalities.
+
+    The cone: :class:`robsat_lib.stability.CvxpyLMIProblem` (the readable cvxpy reference,
+    A_iᵀP_i + P_iA_i ⪰ 0 imposed as written, Clarabel without a fallback). The equalities: the
+    engine, :func:`robsat_lib.stability.aqs` with ``relax=False``, which solves (15) as
+    P_i u = α_i v, α_i ≥ 0. Both verdicts come from the same numpy check.
+
+    Returns
+    -------
+    dict
+        ``rows``: one dict per box with ``lower``, ``upper`` and, for ``cone`` and ``equalities``,
+        the ``status``, ``margin``, ``solver_time`` (s, the solver's own) and ``message``;
+        ``cone_P``: P0 … PK of the first box's cone solution (None if it was not certified).
+    """
+    from .stability import CvxpyLMIProblem, aqs
+    system = three_story() if params is None else slice_system(params)
+    cone = CvxpyLMIProblem(system, relax=False)
+    rows, cone_P = [], None
+    for k, (lo, up) in enumerate(boxes):
+        row = {"lower": float(lo), "upper": float(up)}
+        for name, cert in (("cone", cone.solve(lo, up, fallback=None)), ("equalities", aqs(system, lo, up, relax=False))):
+            row[name] = {"status": cert.status, "margin": float(cert.margin), "solver_time": float(cert.solver_time),
+                         "message": cert.message}
+            if name == "cone" and k == 0 and cert.certified:
+                cone_P = np.array(cert.P)
+        rows.append(row)
+    return {"rows": rows, "cone_P": cone_P}
+
+
 @cached
 def symmetric_quadratic_radius(params: tuple | None = None, rmin: float = 1e-4, rmax: float = 0.5,
                                rtol: float = 0.02) -> dict:
@@ -649,7 +786,4 @@ def largest_upper(params: tuple | None = None, lower: float = -0.99, method: str
         relax = np.asarray(relax, dtype=float)
     r = largest_box(system, lower, method=method, relax=relax, upper_bracket=upper_bracket, rtol=rtol,
                     normalization=normalization, progress=False, fallback=fallback)
-    c = r.certificate
-    return {"upper": r.upper, "lower": r.lower, "steps": list(r.steps), "n_solves": len(r.steps),
-            "elapsed": r.elapsed, "per_solve": r.elapsed / max(len(r.steps), 1), "method": r.method,
-            "margin": float("nan") if c is None else c.margin}
+    return _search_summary(r)

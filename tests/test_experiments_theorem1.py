@@ -87,3 +87,26 @@ def test_no_upper_limit_when_every_S_is_semidefinite():
     P[1:] = 0
     V = three_story().vertices(-0.4, 0.4)
     assert ex.delta_max_exact(P, np.eye(6), np.ones(6), V) == np.inf
+
+
+def test_table1_bounds_rows_are_certified_boxes_and_homogeneous_in_mu_a(tmp_path, monkeypatch):
+    """A short Table 1 search: each row's bound is a box the engine re-certifies and numpy re-checks,
+    μ_a = 10 and 1000 give the same row (homogeneity), and ma_margin reaches the engine."""
+    monkeypatch.setenv("ROBSAT_CACHE", str(tmp_path))
+    from robsat_lib.stability import aqs, check_certificate
+    b = three_story()
+    kw = dict(lower=-0.5, upper_bracket=(0.2, 2.0), rtol=0.2)
+    t1 = ex.table1_bounds((0.0, 10.0, 1000.0), **kw)
+    assert set(t1) == {0.0, 10.0, 1000.0}
+    for mu, row in t1.items():
+        assert row["n_solves"] == len(row["steps"]) and row["lower"] == -0.5
+        assert (row["upper"], "certified") in row["steps"]
+        c = aqs(b, -0.5, row["upper"], relax=False, Ma=mu if mu else None)
+        assert c.status == "certified"
+        M = None if mu == 0 else mu * np.eye(6)
+        assert check_certificate(b, -0.5, row["upper"], c.P, Ma=M).margin > 0
+    assert t1[10.0]["upper"] == t1[1000.0]["upper"] and t1[10.0]["steps"] == t1[1000.0]["steps"]
+    # the μ_a = 0 row is shared with a call that only asks for it (one cache entry per row)
+    assert ex.table1_bounds((0.0,), **kw)[0.0]["steps"] == t1[0.0]["steps"]
+    with pytest.raises(ValueError, match="ma_margin"):
+        ex.table1_bounds((10.0,), ma_margin=-1.0, **kw)
