@@ -828,7 +828,7 @@ class LMIProblem:
 
     # ..................................................................... solve
     def solve(self, lower, upper, Ma=None, solver="CLARABEL", fallback=None, margin_tol=MARGIN_TOL,
-              ma_margin=None, **settings) -> Certificate:
+              ma_margin=None, first_proof=False, **settings) -> Certificate:
         """Solve for the box [lower, upper] (and M_a) and return a checked :class:`Certificate`.
 
         ``settings`` are Clarabel settings (e.g. ``max_iter``, ``tol_gap_rel``). ``solver`` must
@@ -837,6 +837,9 @@ class LMIProblem:
         ``ma_margin`` (default 1e-3) is ε of the strict (19)/(25), L + M̃_a ⪯ −ε‖M̃_a‖I: the
         slack demanded beyond M_a. A larger ε gives a larger P (so a smaller δ_max) but a
         numpy margin that floating point can still vouch for on very large boxes.
+        A point that passes the check but comes from an unconverged solve is a proof, not
+        necessarily the normalisation's optimum, so the other settings are tried first; with
+        ``first_proof=True`` (searches that need only the verdict) it is returned at once.
         """
         if str(solver).upper() != "CLARABEL":
             raise ValueError(f"solver must be 'CLARABEL' for the direct formulation, got {solver!r}")
@@ -885,6 +888,8 @@ class LMIProblem:
                 return dataclasses.replace(cert, message=cert.message + " (Clarabel " + "; ".join(tries) + ")")
             if cert.status == "certified" and unconverged is None:
                 unconverged = cert      # a proof, but maybe not the normalisation's optimum: last resort
+                if first_proof:
+                    break
             last = cert.message
         if unconverged is not None:
             return dataclasses.replace(unconverged, message=unconverged.message + " (Clarabel " + "; ".join(tries)
@@ -1048,6 +1053,10 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
         Stop when the bracket's relative width is below ``rtol``.
     progress : bool
         Show a tqdm.auto progress bar.
+    **kw
+        Passed to :func:`aqs` / :func:`quadratic_stability` (``ma_margin``, ``margin_tol``,
+        Clarabel settings). ``first_proof`` defaults to True here: a search needs verdicts,
+        not optimal P, so the first point that passes the numpy check decides.
 
     Returns
     -------
@@ -1067,6 +1076,8 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
     if method not in ("aqs", "quadratic"):
         raise ValueError(f"method must be 'aqs' or 'quadratic', got {method!r}")
     M = check_Ma(Ma, system.n)
+
+    kw.setdefault("first_proof", True)        # only the verdict matters here
 
     def verdict(ub):
         if method == "quadratic":
