@@ -40,7 +40,8 @@ Numerics (see DESIGN.md, "Numerics that matter")
   P_i u = α_i v with α_i ≥ 0, eliminated by a null-space basis
   (:meth:`LMIProblem._rank_one_reduction`). The PSD cone it replaces has no interior,
   which is the numerical "difficulty" of Remark 2; without it the unrelaxed LMIs solve
-  faster and certify larger boxes than the relaxation. Other A_i keep the cone.
+  several times faster than the relaxation and certify boxes the cone form of (15) cannot
+  (the relaxation, a larger feasible set, can still reach further). Other A_i keep the cone.
 * **The solver.** The LMIs are assembled as conic data for Clarabel directly
   (:class:`LMIProblem`): everything that does not depend on the box is computed once,
   a re-solve only contracts it with the vertex coordinates. :class:`CvxpyLMIProblem`
@@ -55,10 +56,12 @@ Numerics (see DESIGN.md, "Numerics that matter")
 * **Certified, never guessed.** "certified" only when :func:`check_certificate` (numpy
   only) proves the LMIs from the returned matrices, including a rigorous allowance for any
   small violation of the non-strict (15)/(26)/(27). "infeasible" only when a vertex A(ω)
-  is not Hurwitz, or when the solver's Farkas certificate passes our own check (projected
-  onto null(Aᵀ), in the dual cone, bᵀz < 0), or (``"radius"``) when the smallest norm
-  exceeds R. Everything else — a failed solve, a point that fails the check, a
-  certificate that fails the check — is "inconclusive".
+  is not Hurwitz, or when the solver's Farkas certificate, checked in numpy (projected
+  onto null(Aᵀ), its distance to the dual cone measured), excludes every solution of size
+  below ρ with ρ far beyond any P the check could certify (an approximate certificate
+  cannot exclude more: the feasible sets are unbounded), or (``"radius"``) when the
+  smallest norm exceeds R. Everything else — a failed solve, a point that fails the check,
+  a certificate that reaches too short — is "inconclusive".
 """
 from __future__ import annotations
 
@@ -86,6 +89,7 @@ NORMALIZATIONS = ("min_trace", "plain", "radius", "min_norm")
 # accurate to a few ulps of that size (≈ n·2.2e-16 ≈ 1e-15 for n = 6), so 1e-12 keeps a
 # safety factor of about a thousand above rounding.
 MARGIN_TOL = 1e-12
+_RHO_MIN = 1e14            # reach a Farkas certificate needs to refute (see _dual_certificate_ok)
 _EPS_MA = 1e-3             # strict (19)/(25): L + M̃_a ⪯ −_EPS_MA·‖M̃_a‖·I in scaled units
 # Clarabel settings tried in turn until the numpy check decides. Iterative refinement costs
 # about a third of the time and rarely changes the point; faer (supernodal) is 2-3x faster
@@ -800,31 +804,47 @@ class LMIProblem:
         solver = clarabel.DefaultSolver(sp.csc_matrix((self.ny, self.ny)), self._q, sp.csc_matrix(A), b, ccones, st)
         return solver.solve()
 
-    def _dual_certificate_ok(self, A, b, cones, z):
-        """Independent check of a Farkas certificate z: Aᵀz = 0, bᵀz < 0, z in the dual cone.
+    def _dual_certificate_ok(self, A, b, cones, z, lower=None, upper=None):
+        """Independent check of a Farkas certificate z, and how far it reaches. Returns (ok, message).
 
-        z is first projected onto null(Aᵀ) (least squares), so the identity zᵀs = bᵀz holds
-        for every s = b − Ax; then each block must lie in its (self-dual) cone up to rounding.
-        Returns (ok, message).
+        z is projected onto null(Aᵀ) (least squares); then, with η = the distance of z to the
+        (self-dual) cone K, r = Aᵀz, and any feasible s = b − Ax ∈ K: z₊ᵀs ≥ 0 for the cone
+        part z₊, so bᵀz = zᵀs + rᵀx ≥ −η‖s‖ − ‖r‖‖x‖, which with bᵀz < 0 gives
+
+            ‖x‖ ≥ ρ = (|bᵀz| − η‖b‖) / (η‖A‖ + ‖r‖).
+
+        That is all floating point can prove: these LMIs have unbounded feasible sets (P → cP),
+        so a certificate that is off by rounding only ever excludes solutions smaller than ρ.
+        It counts as a refutation when ρ ≥ ``_RHO_MIN``·(1 + Σ 4·max(1, |θ̲_i|, |θ̄_i|)/w_i):
+        any solution our check could certify (margin ≥ 1e-12, solved with the strictness of
+        (14)/(19)) has ‖P̃(ω)‖ ≲ 1e12 in these scaled units, and the P̃_i, recovered from vertex
+        differences, are at most the bracket's factor larger. A solver's "infeasible" that
+        reaches less far (an almost-certificate) is inconclusive.
         """
         z = np.asarray(z, dtype=float)
         if not np.all(np.isfinite(z)) or not np.any(z):
             return False, "no usable infeasibility certificate"
         z = z / np.linalg.norm(z)
         z = z - A @ np.linalg.lstsq(A, z, rcond=None)[0]       # the part of z in null(Aᵀ)
-        gap = float(b @ z)
-        worst, off = 0.0, 0
+        gap, r = float(b @ z), float(np.linalg.norm(A.T @ z))
+        eta2, off = 0.0, 0
         for kind, dim in cones:
             blk = z[off:off + dim]; off += dim
             if kind == "psd":
-                worst = min(worst, float(np.linalg.eigvalsh(self._smat(blk)).min()))
+                eta2 += float(np.sum(np.minimum(np.linalg.eigvalsh(self._smat(blk)), 0.0) ** 2))
             elif kind == "nonneg":
-                worst = min(worst, float(blk.min()))
+                eta2 += float(np.sum(np.minimum(blk, 0.0) ** 2))
             else:
-                worst = min(worst, float(blk[0] - np.linalg.norm(blk[1:])))
-        scale = float(np.linalg.norm(b)) or 1.0
-        ok = gap < -1e-7 * scale and worst > -1e-10
-        return ok, f"Farkas certificate: bᵀz = {gap:.3g}, worst cone eigenvalue {worst:.3g}"
+                eta2 += max(0.0, float(np.linalg.norm(blk[1:]) - blk[0])) ** 2 / 2
+        eta = float(np.sqrt(eta2))
+        rho = (-gap - eta * np.linalg.norm(b)) / (eta * np.linalg.norm(A, 2) + r + 1e-300) if gap < 0 else 0.0
+        need = _RHO_MIN
+        if lower is not None and not self.quadratic:
+            lo, up = np.asarray(lower, float), np.asarray(upper, float)
+            need *= 1 + float(np.sum(4 * np.maximum(1, np.maximum(np.abs(lo), np.abs(up))) / (up - lo)))
+        ok = rho >= need
+        return ok, (f"Farkas certificate: bᵀz = {gap:.3g}, distance to the cone {eta:.2g}, |Aᵀz| = {r:.2g}: "
+                    f"no solution with |x| < {rho:.3g} (a refutation needs {need:.2g})")
 
     # ..................................................................... solve
     def solve(self, lower, upper, Ma=None, solver="CLARABEL", fallback=None, margin_tol=MARGIN_TOL,
@@ -865,7 +885,7 @@ class LMIProblem:
             tries.append(f"{label}: {status}")
             solver_time += float(sol.solve_time)
             if status in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
-                ok, msg = self._dual_certificate_ok(A, b, cones, np.array(sol.z))
+                ok, msg = self._dual_certificate_ok(A, b, cones, np.array(sol.z), lo, up)
                 if ok:
                     return Certificate("infeasible", None, float("nan"), "CLARABEL", time.perf_counter() - t0,
                                        method, lo, up, message="the solver's infeasibility certificate passed "

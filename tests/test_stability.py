@@ -184,3 +184,14 @@ def test_exact_multiconvexity_reaches_table1s_first_row_monotonically(building):
         c = aqs(building, -0.99, ub, relax=False)
         assert c.status == "certified", (ub, c.message)
         assert check_certificate(building, -0.99, ub, c.P).margin > 0
+
+
+def test_an_almost_certificate_of_infeasibility_does_not_refute_a_feasible_box():
+    """Clarabel calls [−0.999, 1000]² of the (θ1, θ4) slice (almost) infeasible, but the box is
+    AQS: the energy Lyapunov function of chapter 2 proves it for any box in θ > −1. Its Farkas
+    vector is off the dual cone by ~1e-10 and excludes only solutions of size ≲ 1e4, so the
+    verdict must not be "infeasible"."""
+    from robsat_lib import experiments as ex
+    s = ex.slice_system((0, 3))
+    c = aqs(s, -0.999, 1000.0, relax=False)
+    assert c.status != "infeasible", c.message
