@@ -93,7 +93,9 @@ _RHO_MIN = 1e14            # reach a Farkas certificate needs to refute (see _du
 _EPS_MA = 1e-3             # strict (19)/(25): L + M̃_a ⪯ −_EPS_MA·‖M̃_a‖·I in scaled units
 # Clarabel settings tried in turn until the numpy check decides. Iterative refinement costs
 # about a third of the time and rarely changes the point; faer (supernodal) is 2-3x faster
-# than qdldl here, which is the second opinion after numerical trouble.
+# than qdldl here, which is the second opinion after numerical trouble. Each step rescues
+# boxes the others do not (on chapter 3's slice, N_i = λ_i I reaches 1.9e4 with all three
+# and 1.0e3 without the middle one), so all three are kept.
 _ATTEMPTS = (
     {"direct_solve_method": "faer", "max_threads": 1, "iterative_refinement_enable": False},
     {"direct_solve_method": "faer", "max_threads": 1},
