@@ -128,7 +128,7 @@ def uncontrolled_peaks(record: str = "chopra", theta: float | tuple = 0.0, pga_g
     return {"drift_cm": r.peak_drift * 100, "acc": r.peak_abs_acc, "record": motion.name}
 
 
-# --- chapters 5-6 (bang-bang, Theorem 1) ---------------------------------------------------
+# --- chapters 4-5 (bang-bang, Theorem 1) ---------------------------------------------------
 def _cert_dict(cert) -> dict:
     """The picklable essentials of a stability Certificate."""
     return {"status": cert.status, "P": cert.P, "N": cert.N, "margin": cert.margin,
@@ -335,7 +335,7 @@ def table2_radius(mu_as=(5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.
     return {float(mu): (status, float(d)) for mu, status, d in rows}
 
 
-# --- chapter 7 (numerical example) ---------------------------------------------------------
+# --- chapter 6 (numerical example) ---------------------------------------------------------
 #: The paper's design matrix of Section 5, M_a = diag(5e5, 5e5, 5e5, 5e2, 5e2, 5e2).
 EXAMPLE_MA = (5e5, 5e5, 5e5, 5e2, 5e2, 5e2)
 #: θ of the paper's Fig. 3: stiffnesses +40 %, dampings −40 %.
@@ -598,7 +598,7 @@ def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = 0.4,
     return out
 
 
-# --- chapters 3-4 (stability, relaxation) ----------------------------------------------------
+# --- chapters 2-3 (stability, relaxation) ----------------------------------------------------
 def slice_system(params=(0, 3)):
     """The building of Section 5 with only θ_i, i in ``params`` (0-based), uncertain; the others fixed at 0.
 
