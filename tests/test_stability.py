@@ -90,12 +90,17 @@ def test_largest_box_is_the_largest_certified_bound(one_story):
     assert r.certificate.certified
 
 
-def _random_system(draw):
+def _random_system(draw, rank_one=False):
     n = draw(st.integers(2, 3))
     K = draw(st.integers(1, 2))
     vals = st.floats(-2, 2, allow_nan=False)
     A0 = np.array(draw(st.lists(vals, min_size=n * n, max_size=n * n))).reshape(n, n) - 2.5 * np.eye(n)
-    Ai = np.array(draw(st.lists(st.floats(-1, 1), min_size=K * n * n, max_size=K * n * n))).reshape(K, n, n)
+    if rank_one:        # A_i = u vᵀ: the unrelaxed LMIs then take (15) as equalities
+        u = np.array(draw(st.lists(st.floats(-1, 1), min_size=K * n, max_size=K * n))).reshape(K, n)
+        v = np.array(draw(st.lists(st.floats(-1, 1), min_size=K * n, max_size=K * n))).reshape(K, n)
+        Ai = u[:, :, None] * v[:, None, :]
+    else:
+        Ai = np.array(draw(st.lists(st.floats(-1, 1), min_size=K * n * n, max_size=K * n * n))).reshape(K, n, n)
     return AffineSystem(A0, Ai, np.ones(n), np.zeros(n))
 
 
@@ -109,6 +114,20 @@ def test_certified_random_boxes_contain_no_unstable_sample(data):
         th = np.random.default_rng(1).uniform(-r, r, size=(500, sys.K))
         assert all(_hurwitz(sys.A(t)) for t in th)
         assert all(_hurwitz(sys.A(v)) for v in sys.vertices(-r, r))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.data())
+def test_certified_random_rank_one_boxes_contain_no_unstable_sample(data):
+    """The same property through the equality form of (15) (relax=False, rank-one A_i)."""
+    sys = _random_system(data.draw, rank_one=True)
+    r = data.draw(st.floats(0.05, 3.0))
+    c = aqs(sys, -r, r, relax=False)
+    if c.status == "certified":
+        th = np.random.default_rng(1).uniform(-r, r, size=(500, sys.K))
+        assert all(_hurwitz(sys.A(t)) for t in th)
+        assert all(_hurwitz(sys.A(v)) for v in sys.vertices(-r, r))
+        assert check_certificate(sys, -r, r, c.P).margin > 0
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=list(HealthCheck))
