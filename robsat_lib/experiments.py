@@ -22,6 +22,7 @@ import numpy as np
 from .building import three_story
 from .ground import el_centro
 from .simulate import simulate
+from .stability import rank_one_factors  # noqa: F401  (chapter 3 calls ex.rank_one_factors)
 
 __all__ = ["PAPER", "cached", "clear_cache", "compare", "uncontrolled_peaks"]
 
@@ -641,29 +642,6 @@ def energy_lyapunov(system=None, eps: float = 1e-3) -> np.ndarray:
     P0 = np.block([[-M @ system.A0[nd:, :nd], eps * M], [eps * M, M]])
     Pi = [block(-M @ Ai[nd:, :nd], Z) for Ai in system.A_i]
     return np.array([P0] + Pi)
-
-
-def rank_one_factors(Ai, rtol: float = 1e-12):
-    """u, v with A_i = u vᵀ for a rank-one matrix (the form of every A_i of the building, eq. (29)).
-
-    u is the column of A_i through its largest entry and v that entry's row divided by it, so
-    exact zeros of A_i stay exact zeros of u and v.
-
-    Raises
-    ------
-    ValueError
-        If ``Ai`` is zero or not of rank one to the relative tolerance ``rtol``.
-    """
-    Ai = np.asarray(Ai, dtype=float)
-    size = float(np.max(np.abs(Ai))) if Ai.size else 0.0
-    if Ai.ndim != 2 or size == 0:
-        raise ValueError(f"Ai must be a nonzero matrix, got shape {Ai.shape} with max |entry| {size}")
-    r, c = np.unravel_index(np.argmax(np.abs(Ai)), Ai.shape)
-    u, v = Ai[:, c].copy(), Ai[r, :] / Ai[r, c]
-    err = float(np.max(np.abs(Ai - np.outer(u, v))))
-    if err > rtol * size:
-        raise ValueError(f"Ai is not of rank one: |Ai - u vᵀ| = {err:.3g} > {rtol:g}·{size:.3g}")
-    return u, v
 
 
 def multiconvexity_report(system, P, rank_rtol: float = 1e-9) -> dict:

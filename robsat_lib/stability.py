@@ -80,7 +80,7 @@ from .building import AffineSystem, check_box
 __all__ = [
     "Certificate", "CheckResult", "BoxSearch", "LMIProblem", "CvxpyLMIProblem",
     "quadratic_stability", "aqs", "check_certificate", "largest_box", "check_Ma",
-    "NORMALIZATIONS",
+    "NORMALIZATIONS", "rank_one_factors",
 ]
 
 NORMALIZATIONS = ("min_trace", "plain", "radius", "min_norm")
@@ -338,6 +338,29 @@ def check_certificate(system: AffineSystem, lower, upper, P, N=None, Ma=None) ->
     pos = float(np.min(eq[:, 0] / np.maximum(np.abs(eq[:, -1]), 1e-300)))
     return CheckResult(margin=min(lyap, pos), lyapunov_margin=lyap, positivity_margin=pos,
                        convexity_violation=float(max(np.max(nu, initial=0.0), np.max(eta, initial=0.0))))
+
+
+def rank_one_factors(Ai, rtol: float = 1e-12):
+    """u, v with A_i = u vᵀ for a rank-one matrix (the form of every A_i of the building, eq. (29)).
+
+    u is the column of A_i through its largest entry and v that entry's row divided by it, so
+    exact zeros of A_i stay exact zeros of u and v.
+
+    Raises
+    ------
+    ValueError
+        If ``Ai`` is zero or not of rank one to the relative tolerance ``rtol``.
+    """
+    Ai = np.asarray(Ai, dtype=float)
+    size = float(np.max(np.abs(Ai))) if Ai.size else 0.0
+    if Ai.ndim != 2 or size == 0:
+        raise ValueError(f"Ai must be a nonzero matrix, got shape {Ai.shape} with max |entry| {size}")
+    r, c = np.unravel_index(np.argmax(np.abs(Ai)), Ai.shape)
+    u, v = Ai[:, c].copy(), Ai[r, :] / Ai[r, c]
+    err = float(np.max(np.abs(Ai - np.outer(u, v))))
+    if err > rtol * size:
+        raise ValueError(f"Ai is not of rank one: |Ai - u vᵀ| = {err:.3g} > {rtol:g}·{size:.3g}")
+    return u, v
 
 
 def _unstable_vertex(system, V):
@@ -687,13 +710,12 @@ class LMIProblem:
         E[np.arange(m), self._cols, self._rows] = 1.0
         blocks = []
         for Ai in self.sc.Ai:
-            size = np.max(np.abs(Ai))
-            if size == 0:                          # θ_i does not enter A: (15) is 0 ⪰ 0
+            if not np.any(Ai):                     # θ_i does not enter A: (15) is 0 ⪰ 0
                 blocks.append((np.eye(m), np.zeros(m)))
                 continue
-            r, c = np.unravel_index(np.argmax(np.abs(Ai)), Ai.shape)
-            u, v = Ai[:, c].copy(), Ai[r, :] / Ai[r, c]     # exact zeros of Ã_i stay exact
-            if np.max(np.abs(Ai - np.outer(u, v))) > 1e-12 * size:
+            try:
+                u, v = rank_one_factors(Ai)
+            except ValueError:
                 return None, None                  # not rank one: keep the cone
             Mmap = np.concatenate([np.einsum("kab,b->ak", E, u), -v[:, None]], axis=1)  # (n, m+1)
             touched = np.flatnonzero(np.any(Mmap != 0, axis=0))
