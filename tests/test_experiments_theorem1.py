@@ -63,9 +63,12 @@ def test_delta_max_exact_is_the_boundary_of_eq_20(setup):
 def test_sweep_brackets_the_exact_value_to_one_grid_step(setup):
     P, Ma, B, V = setup
     d = ex.delta_max_exact(P, Ma, B, V)
-    grid = np.geomspace(d / 10, d * 10, 101)
+    # 100 points from d/10 to 10d: the exponents -1 + 2k/99 never hit 0, so no grid point sits on
+    # d, where the verdict of (20) would be decided by one rounding unit
+    grid = d * np.geomspace(0.1, 10, 100)
+    assert np.min(np.abs(grid / d - 1)) > 1e-3
     s = ex.delta_max_sweep(P, Ma, B, V, grid)
-    assert s <= d < s * grid[1] / grid[0]
+    assert s < d < s * grid[1] / grid[0]
 
 
 def test_delta_max_scales_as_one_over_alpha_squared_and_is_homogeneous(setup):

@@ -156,21 +156,23 @@ def test_an_infeasibility_claim_needs_a_certificate_that_passes_our_check():
 
 
 # ----------------------------------------------------------------------------- (15) as equalities
-def test_rank_one_multiconvexity_is_solved_as_equalities_with_the_same_optimum(building):
-    """(15) for rank-one A_i is P_i u = α_i v, α_i ≥ 0: fewer variables, same problem.
+def test_rank_one_multiconvexity_as_equalities_is_never_worse_than_the_cone(building):
+    """(15) for rank-one A_i is P_i u = α_i v, α_i ≥ 0: fewer variables, the same feasible set.
 
-    The cvxpy reference keeps (15) as a PSD cone; both minimise trace(P̃0) on the same LMIs,
-    so the optima must agree (the cone version can only be worse, never better, than the
-    exact optimum, up to its solver's feasibility tolerance).
+    The cvxpy reference keeps (15) as a PSD cone, which has no interior; what its solver returns
+    is solver-dependent (here it may end "optimal_inaccurate" and be inconclusive). Only the
+    guaranteed half is asserted: the equality form certifies, and when the cone form certifies
+    too, its objective cannot beat the exact optimum by more than its feasibility tolerance.
     """
     from robsat_lib.stability import get_problem, CvxpyLMIProblem, _scaling
     prob = get_problem(building, relax=False)
     assert prob._T is not None and prob.ny < prob.nx
     c = prob.solve(-0.4, 0.4)
-    ref = CvxpyLMIProblem(building, relax=False).solve(-0.4, 0.4, fallback=None)
     assert c.status == "certified", c.message
-    assert c.objective <= ref.objective * (1 + 1e-3)
-    assert c.objective == pytest.approx(ref.objective, rel=2e-2)
+    ref = CvxpyLMIProblem(building, relax=False).solve(-0.4, 0.4, fallback=None)
+    assert ref.status != "infeasible"                   # the box is feasible: never refuted
+    if ref.certified:
+        assert c.objective <= ref.objective * (1 + 1e-3)
     # each A_iᵀP_i + P_iA_i is 2α_i v vᵀ: rank one and ⪰ 0 up to rounding
     sc = _scaling(building)
     Pt = sc.to_scaled(c.P, time=False)

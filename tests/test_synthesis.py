@@ -36,8 +36,10 @@ def test_paper_design_is_certified_and_eq20_holds_below_delta_max(building, desi
 
 def test_delta_sweep_agrees_with_the_generalized_eigenvalue(design):
     dm = design.delta_max
-    sweep = design.delta_sweep(np.linspace(dm / 200, 2 * dm, 400))
-    assert dm * (1 - 0.01) <= sweep <= dm
+    grid = dm * np.geomspace(0.01, 2, 400)          # no point within 1e-3 of δ_max itself
+    assert np.min(np.abs(grid / dm - 1)) > 1e-3
+    sweep = design.delta_sweep(grid)
+    assert sweep < dm < sweep * grid[1] / grid[0]
 
 
 def test_scaling_P_divides_delta_max_by_the_square(building, design):
