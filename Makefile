@@ -4,14 +4,50 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: book test unit notebooks browser lab voila bench clean vendor chromium
+# The locked environment: every package at an exact version with its hashes, compiled
+# for Python 3.11 from pyproject.toml's dependencies + extras book,test,lab and from
+# requirements/tools.in (pip, and the setuptools that builds robsat_lib) by `make lock`,
+# which uses pip-tools $(PIP_TOOLS_VERSION) (pip-compile) under pip $(LOCK_PIP_VERSION).
+# `make test LOCK=` installs from pyproject.toml's version ranges instead.
+LOCK ?= requirements/lock.txt
+LOCK_INPUTS       := pyproject.toml requirements/tools.in
+LOCK_PYTHON       := 3.11
+PIP_TOOLS_VERSION := 7.6.2
+LOCK_PIP_VERSION  := 26.3.1
+LOCK_VENV         := .venv-lock
+LOCK_FLAGS := --generate-hashes --allow-unsafe --strip-extras --extra book --extra test --extra lab \
+	--no-emit-index-url --no-emit-find-links --no-emit-trusted-host
+LOCK_ARGS ?=
 
-# (Re)create the virtual environment when pyproject.toml changes.
-$(STAMP): pyproject.toml
+.PHONY: book test unit notebooks browser lab voila bench clean vendor chromium lock
+
+# (Re)create the virtual environment when the lock or pyproject.toml changes: the exact
+# versions of the lock (hashes checked), then robsat_lib itself, editable, without
+# dependencies and built by the lock's setuptools.
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+ifeq ($(strip $(LOCK)),)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[book,test,lab]"
+else
+	@$(PY) -c 'import sys; v = "%d.%d" % sys.version_info[:2]; v == "$(LOCK_PYTHON)" or print( \
+		f"warning: $(LOCK) was compiled for Python $(LOCK_PYTHON), $(VENV) has Python {v}; if the " \
+		"install fails, use PYTHON=python$(LOCK_PYTHON), or `make ... LOCK=` for pyproject.toml\x27s ranges")'
+	$(PY) -m pip install -q --require-hashes -r $(LOCK)
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+endif
 	touch $(STAMP)
+
+# Refresh the lock from pyproject.toml, keeping every pin that still satisfies it.
+# Upgrade with `make lock LOCK_ARGS=--upgrade` (everything) or
+# `make lock LOCK_ARGS="--upgrade-package numpy"`; then `make test`.
+lock:
+	@test -x $(LOCK_VENV)/bin/pip-compile || { $(PYTHON) -m venv $(LOCK_VENV) && \
+		$(LOCK_VENV)/bin/python -m pip install -q pip==$(LOCK_PIP_VERSION) pip-tools==$(PIP_TOOLS_VERSION); }
+	@$(LOCK_VENV)/bin/python -c 'import sys; v = "%d.%d" % sys.version_info[:2]; v == "$(LOCK_PYTHON)" or \
+		sys.exit(f"make lock: $(LOCK_VENV) has Python {v}, the lock is for $(LOCK_PYTHON): rm -r $(LOCK_VENV); make lock PYTHON=python$(LOCK_PYTHON)")'
+	CUSTOM_COMPILE_COMMAND="make lock  (pip-tools $(PIP_TOOLS_VERSION), pip $(LOCK_PIP_VERSION); flags in the Makefile)" \
+		$(LOCK_VENV)/bin/pip-compile $(LOCK_FLAGS) $(LOCK_ARGS) -o $(LOCK) $(LOCK_INPUTS)
 
 # JavaScript the offline book needs, from npm into _static/ (never a CDN).
 vendor: _static/.vendored
