@@ -260,6 +260,29 @@ def three_story(m: float = 1000.0, k: float = 980e3, c: float = 1407.0) -> Affin
     return shear_building([m] * 3, [k] * 3, [c] * 3, actuator_story=1)
 
 
+def perturbed_three_story(relative: float = 1e-10, seed: int = 0) -> AffineSystem:
+    """The building of :func:`three_story` with every m_j, k_j, c_j multiplied by 1 ± ``relative``.
+
+    The signs are drawn at random (``seed``), one per floor mass, story stiffness and damping.
+    A change far below any physical uncertainty and far above rounding (1e-10 by default): a
+    result that moves under it depends on the machine, not on the building.
+
+    Raises
+    ------
+    ValueError
+        If ``relative`` is not a finite number in [0, 0.1].
+    """
+    r = float(relative)
+    if not (np.isfinite(r) and 0 <= r <= 0.1):
+        raise ValueError(f"relative must be a number in [0, 0.1], got {relative!r}")
+    signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=(3, 3))
+    m, k, c = (base * (1 + r * sg) for base, sg in zip((1000.0, 980e3, 1407.0), signs))
+    return shear_building(m, k, c, actuator_story=1)
+
+
+__all__.append("perturbed_three_story")
+
+
 def modal_frequencies_hz(system: AffineSystem, theta=None) -> np.ndarray:
     """Undamped natural frequencies (Hz) of a building model, ascending, shape (n_dof,)."""
     nd = system.n_dof

@@ -11,10 +11,12 @@ invalidates stale results.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
 import pickle
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +24,7 @@ import numpy as np
 from .building import three_story
 from .ground import el_centro
 from .simulate import simulate
+from .stability import SEARCH_MARGIN
 from .stability import rank_one_factors  # noqa: F401  (chapter 3 calls ex.rank_one_factors)
 
 __all__ = ["PAPER", "cached", "clear_cache", "compare", "uncontrolled_peaks"]
@@ -55,8 +58,47 @@ PAPER = {
 }
 
 
+# --- the building every experiment uses, and "another machine" -----------------------------
+_MACHINE: dict = {}          # set only inside another_machine(): a perturbed building, its own cache
+
+
+@functools.lru_cache(maxsize=1)
+def _nominal_building():
+    """One shared building: the LMI engine compiles its problem once per system object."""
+    return three_story()
+
+
+def _building():
+    """The building of Section 5 (perturbed inside :func:`another_machine`)."""
+    return _MACHINE.get("building") or _nominal_building()
+
+
+@contextlib.contextmanager
+def another_machine(relative: float = 1e-10, seed: int = 0, **clarabel_settings):
+    """Simulate another machine on this one: every experiment inside the block runs on the
+    building with its m, k, c changed by a relative ``relative``
+    (:func:`robsat_lib.building.perturbed_three_story`) and with extra Clarabel settings
+    (:func:`robsat_lib.stability.solver_settings`), in a fresh cache of its own.
+
+    A printed number that changes inside this block is noise, not a result
+    (tests/test_reproducible.py). Not re-entrant.
+    """
+    from .building import perturbed_three_story
+    from .stability import solver_settings
+    if _MACHINE:
+        raise RuntimeError("another_machine() blocks cannot be nested")
+    with tempfile.TemporaryDirectory(prefix="robsat-machine-") as tmp, solver_settings(**clarabel_settings):
+        _MACHINE.update(building=perturbed_three_story(relative, seed) if relative else None, cache=Path(tmp))
+        try:
+            yield
+        finally:
+            _MACHINE.clear()
+
+
 # --- disk cache ----------------------------------------------------------------------------
 def _cache_dir() -> Path:
+    if "cache" in _MACHINE:
+        return _MACHINE["cache"]
     env = os.environ.get("ROBSAT_CACHE")
     if env:
         return Path(env)
@@ -125,7 +167,7 @@ def uncontrolled_peaks(record: str = "chopra", theta: float | tuple = 0.0, pga_g
     Returns a dict with ``drift_cm`` (3,), ``acc`` (3,) and the record's name.
     """
     motion = el_centro(pga_g, record)
-    r = simulate(three_story(), None, motion, theta=theta)
+    r = simulate(_building(), None, motion, theta=theta)
     return {"drift_cm": r.peak_drift * 100, "acc": r.peak_abs_acc, "record": motion.name}
 
 
@@ -152,7 +194,7 @@ def aqs_lyapunov(lower: float = -0.4, upper: float = 0.4, relax=True, Ma=None,
     from .stability import aqs
     Ma = None if Ma is None else (np.asarray(Ma, dtype=float) if np.ndim(Ma) else float(Ma))
     kw = {} if margin_tol is None else {"margin_tol": float(margin_tol)}
-    cert = aqs(three_story(), lower, upper, relax=relax, Ma=Ma, normalization=normalization, **kw)
+    cert = aqs(_building(), lower, upper, relax=relax, Ma=Ma, normalization=normalization, **kw)
     return _cert_dict(cert)
 
 
@@ -207,7 +249,7 @@ def theorem1_design(theta_e: float = 0.4, Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), rel
     = δ_max·BᵀP0 (N per unit of state: the slope of the saturation function of (16)),
     ``message``.
     """
-    system = three_story()
+    system = _building()
     n = system.n
     if np.ndim(Ma) == 0:
         M = float(Ma) * np.eye(n)
@@ -271,30 +313,32 @@ def _search_summary(r) -> dict:
     """The picklable essentials of a :class:`robsat_lib.stability.BoxSearch`."""
     c = r.certificate
     n = len(r.steps)
-    return {"upper": r.upper, "lower": r.lower, "steps": list(r.steps), "n_solves": n, "elapsed": r.elapsed,
-            "per_solve": r.elapsed / max(n, 1), "method": r.method,
-            "margin": float("nan") if c is None else float(c.margin)}
+    return {"upper": r.upper, "reported": r.reported, "lower": r.lower, "steps": list(r.steps), "n_solves": n,
+            "elapsed": r.elapsed, "per_solve": r.elapsed / max(n, 1), "method": r.method,
+            "margin_tol": r.margin_tol, "margin": float("nan") if c is None else float(c.margin)}
 
 
 @cached
-def _table1_row(mu_a: float, lower: float, upper_bracket: tuple, rtol: float, relax, ma_margin) -> dict:
+def _table1_row(mu_a: float, lower: float, upper_bracket: tuple, rtol: float, relax, ma_margin,
+                margin_tol: float) -> dict:
     """One row of Table 1 (called by :func:`table1_bounds` with canonical positional arguments,
     so that chapters asking for the same row share one cache entry)."""
     from .synthesis import bounds_table
     extra = {} if ma_margin is None else {"ma_margin": float(ma_margin)}
-    (_, r), = bounds_table(three_story(), mus=(mu_a,), lower=lower, normalization="min_trace", relax=relax,
-                           upper_bracket=upper_bracket, rtol=rtol, progress=False, **extra)
+    (_, r), = bounds_table(_building(), mus=(mu_a,), lower=lower, normalization="min_norm", relax=relax,
+                           upper_bracket=upper_bracket, rtol=rtol, progress=False, margin_tol=margin_tol, **extra)
     return _search_summary(r)
 
 
 @cached
 def table1_bounds(mu_as=(0.0, 10.0, 50.0, 100.0, 500.0), lower: float = -0.99, upper_bracket=(0.5, 1000.0),
-                  rtol: float = 2e-2, relax=False, ma_margin: float | None = None) -> dict:
+                  rtol: float = 2e-2, relax=False, ma_margin: float | None = None,
+                  margin_tol: float = SEARCH_MARGIN) -> dict:
     """Table 1: the largest certified θ̄ with θ̲ = ``lower`` for M_a = μ_a I (μ_a = 0: plain AQS, law (12)).
 
     Each row is :func:`robsat_lib.synthesis.bounds_table` (the search of
     :func:`robsat_lib.stability.largest_box`: a geometric grid from the top of
-    ``upper_bracket`` down, then bisection to relative width ``rtol``), min-trace P.
+    ``upper_bracket`` down, then bisection to relative width ``rtol``), smallest-norm P.
 
     Parameters
     ----------
@@ -306,20 +350,25 @@ def table1_bounds(mu_as=(0.0, 10.0, 50.0, 100.0, 500.0), lower: float = -0.99, u
     ma_margin : float or None
         ε of the strict (19), L + M̃_a ⪯ −ε‖M̃_a‖I (engine default 1e-3 when None); ignored for
         μ_a = 0, which has no M_a.
+    margin_tol : float
+        Check margin every certificate of the search must exceed (default
+        :data:`robsat_lib.stability.SEARCH_MARGIN`, at which a 1e-10 change of the data cannot
+        undo a verdict; 1e-12 searches to the floor of the check, where the digits are noise).
 
     Returns
     -------
     dict
-        {μ_a: {"upper" (NaN if nothing was certified), "steps" [(θ̄, verdict)], "n_solves",
+        {μ_a: {"upper" (NaN if nothing was certified), "reported" (upper rounded down to one
+        significant digit: what the book prints), "steps" [(θ̄, verdict)], "n_solves",
         "elapsed" (s), "per_solve" (s), "margin" (numpy check margin of the last certificate),
-        "method"}}.
+        "margin_tol", "method"}}.
     """
     lo_b, hi_b = map(float, upper_bracket)
     relax = relax if isinstance(relax, (bool, str)) else tuple(np.atleast_1d(np.asarray(relax, float)).tolist())
     out = {}
     for mu in map(float, mu_as):
         eps = None if (mu == 0 or ma_margin is None) else float(ma_margin)
-        out[mu] = _table1_row(mu, float(lower), (lo_b, hi_b), float(rtol), relax, eps)
+        out[mu] = _table1_row(mu, float(lower), (lo_b, hi_b), float(rtol), relax, eps, float(margin_tol))
     return out
 
 
@@ -331,7 +380,7 @@ def table2_radius(mu_as=(5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.
     decision vector satisfying (13), (25)-(27), scaled out to the sphere of radius R.
     """
     from .synthesis import delta_max_table
-    rows = delta_max_table(three_story(), mus=tuple(mu_as), theta_e=theta_e, normalization="radius",
+    rows = delta_max_table(_building(), mus=tuple(mu_as), theta_e=theta_e, normalization="radius",
                            radius=radius, progress=False)
     return {float(mu): (status, float(d)) for mu, status, d in rows}
 
@@ -341,12 +390,6 @@ def table2_radius(mu_as=(5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.
 EXAMPLE_MA = (5e5, 5e5, 5e5, 5e2, 5e2, 5e2)
 #: θ of the paper's Fig. 3: stiffnesses +40 %, dampings −40 %.
 FIG3_THETA = (0.4, 0.4, 0.4, -0.4, -0.4, -0.4)
-
-
-@functools.lru_cache(maxsize=1)
-def _example_system():
-    """One shared building: the LMI engine compiles its problem once per system object."""
-    return three_story()
 
 
 @cached
@@ -362,7 +405,7 @@ def example_design(theta_e: float = 0.4, Ma: tuple = EXAMPLE_MA, normalization: 
     u = −700·sat(g·x), 1/unit of state), ``engine`` and ``repr``.
     """
     from .synthesis import theorem1
-    system = _example_system()
+    system = _building()
     Ma = np.diag(np.asarray(Ma, dtype=float)) if np.ndim(Ma) == 1 else np.asarray(Ma, dtype=float)
     # the paper's example: Remark 2's relaxation, as LMI Lab would have been given it
     d = theorem1(system, -theta_e, theta_e, Ma, relax=True, normalization=normalization)
@@ -399,7 +442,7 @@ def example_controllers(record: str = "chopra", theta_e: float = 0.4) -> dict:
     Returns {"LQR", "MBBC", "SSMC", "Proposed"} → FeedbackLaw (u_max = 700 N).
     """
     from .controllers import comparison_controllers
-    cc = comparison_controllers(three_story(), 700.0, motion=el_centro(0.112, record))
+    cc = comparison_controllers(_building(), 700.0, motion=el_centro(0.112, record))
     out = {k: cc[k] for k in ("LQR", "MBBC", "SSMC")}
     out["Proposed"] = example_design(theta_e)["controller"]
     return out
@@ -416,7 +459,7 @@ def peak_table(names: tuple = ("No control", "LQR", "MBBC", "SSMC", "Proposed"),
 
     Returns {name: {"drift_cm" (3,), "acc" (3,), "peak_force"}} — the rows of Tables 3-4.
     """
-    system, motion = three_story(), el_centro(0.112, record)
+    system, motion = _building(), el_centro(0.112, record)
     out = {}
     for name in names:
         r = simulate(system, _law(name, record), motion, theta=theta, t_end=t_end)
@@ -438,7 +481,7 @@ def table4(record: str = "chopra", t_end: float | None = None) -> dict:
 def histories(names: tuple = ("No control", "LQR", "Proposed"), theta=0.0, record: str = "chopra",
               t_end: float | None = None) -> dict:
     """Time histories for Figs. 2-3: {name: {"t" (s), "d1" (m), "a3" (m/s²), "u" (N)}}."""
-    system, motion = three_story(), el_centro(0.112, record)
+    system, motion = _building(), el_centro(0.112, record)
     out = {}
     for name in names:
         r = simulate(system, _law(name, record), motion, theta=theta, t_end=t_end)
@@ -453,7 +496,7 @@ def fig5_forces(theta_es: tuple = (0.01, 0.2, 0.4), record: str = "chopra", t_en
     Returns {θ_e: {"delta_max", "gain" (n,), "status", "t", "u" (N), "drift_cm" (3,), "saturated"}};
     ``saturated`` is the fraction of time steps with |u| = u_max.
     """
-    system, motion = three_story(), el_centro(0.112, record)
+    system, motion = _building(), el_centro(0.112, record)
     out = {}
     for te in theta_es:
         d = example_design(te)
@@ -485,7 +528,7 @@ def pointwise_conditions(theta, theta_e: float = 0.4) -> dict:
     size of the terms: positive / negative / positive means the condition holds) and ``holds``.
     """
     d = example_design(theta_e)
-    system = three_story()
+    system = _building()
     th = system.theta(theta)
     P, Ma, B = d["P"], d["Ma"], system.B
     Pt = P[0] + np.tensordot(th, P[1:], axes=1)
@@ -533,7 +576,7 @@ def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = 0.4, record
     (max |state| at the record's end and at the end of the free decay), plus ``t_record``, ``t_end``.
     """
     from tqdm.auto import tqdm
-    system = three_story()
+    system = _building()
     motion = el_centro(0.112, record)
     d = example_design(theta_e)
     law, P = d["controller"], d["P"]
@@ -563,7 +606,7 @@ def lyapunov_trace(theta=FIG3_THETA, theta_e: float = 0.4, record: str = "chopra
     Returns ``t`` (s), ``V`` (J-like units of xᵀPx), ``d1`` (m), ``u`` (N), ``t_record`` and the
     summary of :func:`monte_carlo` for this θ (``drift_cm``, ``acc``, ``V_record_end``, …).
     """
-    system = three_story()
+    system = _building()
     motion = el_centro(0.112, record)
     d = example_design(theta_e)
     r, V, k, summary = _free_decay_run(system, d["controller"], motion, theta, d["P"],
@@ -583,7 +626,7 @@ def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = 0.4,
     this θ?), the controlled run with free decay (summary as in :func:`monte_carlo`), the
     uncontrolled peaks, and V along the run (decimated to 10 ms).
     """
-    system = three_story()
+    system = _building()
     motion = el_centro(0.112, record)
     d = example_design(theta_e)
     out = {}
@@ -607,7 +650,7 @@ def slice_system(params=(0, 3)):
     used for the two-dimensional pictures of chapter 3.
     """
     from .building import AffineSystem
-    b = three_story()
+    b = _building()
     idx = [int(i) for i in params]
     if not idx or len(set(idx)) != len(idx) or min(idx) < 0 or max(idx) >= b.K:
         raise ValueError(f"params must be distinct indices in 0..{b.K - 1}, got {params!r}")
@@ -627,7 +670,7 @@ def energy_lyapunov(system=None, eps: float = 1e-3) -> np.ndarray:
     -------
     ndarray, shape (K+1, n, n), physical coordinates.
     """
-    system = three_story() if system is None else system
+    system = _building() if system is None else system
     if system.masses is None:
         raise ValueError("energy_lyapunov needs a building model (AffineSystem with masses)")
     if not eps > 0:
@@ -706,7 +749,7 @@ def multiconvexity_formulations(boxes: tuple = ((-0.4, 0.4), (-0.99, 10.0), (-0.
         ``cone_P``: P0 … PK of the first box's cone solution (None if it was not certified).
     """
     from .stability import CvxpyLMIProblem, aqs
-    system = three_story() if params is None else slice_system(params)
+    system = _building() if params is None else slice_system(params)
     cone = CvxpyLMIProblem(system, relax=False)
     rows, cone_P = [], None
     for k, (lo, up) in enumerate(boxes):
@@ -722,46 +765,103 @@ def multiconvexity_formulations(boxes: tuple = ((-0.4, 0.4), (-0.99, 10.0), (-0.
 
 @cached
 def symmetric_quadratic_radius(params: tuple | None = None, rmin: float = 1e-4, rmax: float = 0.5,
-                               rtol: float = 0.02) -> dict:
+                               rtol: float = 0.02, margin_tol: float = SEARCH_MARGIN) -> dict:
     """Largest r with quadratic stability certified on the box |θ_i| ≤ r (bisection, geometric).
 
     ``params`` selects a slice (see :func:`slice_system`); None means all six parameters.
-    Returns ``radius`` (largest certified r), ``refused`` (smallest r not certified) and ``steps``.
+    Every certificate must have a check margin above ``margin_tol``. Returns ``radius`` (largest
+    certified r), ``reported`` (radius rounded down to one significant digit), ``refused``
+    (smallest r not certified) and ``steps``.
     """
+    from .reporting import floor_significant
     from .stability import quadratic_stability
-    system = three_story() if params is None else slice_system(params)
+    system = _building() if params is None else slice_system(params)
     steps = []
+    verdict = lambda r: quadratic_stability(system, -r, r, margin_tol=margin_tol).status
     for r in (rmax, rmin):
-        steps.append((r, quadratic_stability(system, -r, r).status))
+        steps.append((r, verdict(r)))
     if steps[0][1] == "certified":
-        return {"radius": rmax, "refused": float("nan"), "steps": steps}
+        return {"radius": rmax, "reported": floor_significant(rmax), "refused": float("nan"), "steps": steps}
     if steps[1][1] != "certified":
-        return {"radius": float("nan"), "refused": rmin, "steps": steps}
+        return {"radius": float("nan"), "reported": float("nan"), "refused": rmin, "steps": steps}
     lo, hi = rmin, rmax
     while hi / lo - 1 > rtol:
         mid = float(np.sqrt(lo * hi))
-        st = quadratic_stability(system, -mid, mid).status
+        st = verdict(mid)
         steps.append((mid, st))
         lo, hi = (mid, hi) if st == "certified" else (lo, mid)
-    return {"radius": lo, "refused": hi, "steps": steps}
+    return {"radius": lo, "reported": floor_significant(lo), "refused": hi, "steps": steps}
 
 
 @cached
 def largest_upper(params: tuple | None = None, lower: float = -0.99, method: str = "aqs", relax=False,
-                  upper_bracket: tuple = (1.0, 1000.0), rtol: float = 1e-2, normalization: str = "min_trace",
-                  fallback: str | None = None) -> dict:
+                  upper_bracket: tuple = (1.0, 1000.0), rtol: float = 1e-2, normalization: str = "min_norm",
+                  fallback: str | None = None, margin_tol: float = SEARCH_MARGIN) -> dict:
     """Table 1's search (θ̲ fixed, largest certified θ̄) through :func:`robsat_lib.stability.largest_box`.
 
     ``params`` selects a slice (see :func:`slice_system`); None means the six-parameter building.
     ``relax`` is passed to :func:`robsat_lib.stability.aqs` (False: (13)-(15); True: (25)-(27);
     an array: N_i = λ_i I fixed). ``fallback`` is the engine's second solver (None: CLARABEL only; a
-    failed solve then counts as "not certified" instead of costing a slow SCS run). Returns ``upper``, ``steps`` ((θ̄, verdict) pairs), ``n_solves``,
-    ``elapsed`` (s, wall clock of the whole search), ``per_solve`` (s), ``method`` and ``margin``.
+    failed solve then counts as "not certified" instead of costing a slow SCS run). ``margin_tol`` is
+    the check margin each certificate must exceed (:data:`robsat_lib.stability.SEARCH_MARGIN`).
+    Returns ``upper``, ``reported`` (rounded down to one significant digit), ``steps`` ((θ̄, verdict)
+    pairs), ``n_solves``, ``elapsed`` (s, wall clock of the whole search), ``per_solve`` (s),
+    ``method``, ``margin`` and ``margin_tol``.
     """
     from .stability import largest_box
-    system = three_story() if params is None else slice_system(params)
+    system = _building() if params is None else slice_system(params)
     if not isinstance(relax, (bool, str)):
         relax = np.asarray(relax, dtype=float)
     r = largest_box(system, lower, method=method, relax=relax, upper_bracket=upper_bracket, rtol=rtol,
-                    normalization=normalization, progress=False, fallback=fallback)
+                    normalization=normalization, progress=False, fallback=fallback, margin_tol=margin_tol)
     return _search_summary(r)
+
+
+# --- the numbers the book prints, as printed ---------------------------------------------------
+#: Table 1 as the book prints it (θ̲ = −0.99, Theorem 1's own LMIs, margin ≥ SEARCH_MARGIN).
+TABLE1_MUS = (0.0, 10.0, 50.0, 100.0, 500.0)
+#: The (θ1, θ4) slice of chapters 2-3: stiffness and damping of story 1.
+SLICE = (0, 3)
+SLICE_SEARCH = {"lower": -0.99, "upper_bracket": (1.0, 1e5), "rtol": 0.02}
+
+
+def headline_numbers(table1_mus: tuple = TABLE1_MUS, tables34: bool = True) -> dict:
+    """Every headline number of the book, as the text that the book prints (glued into its prose).
+
+    Each value is formatted to the digits its computation makes meaningful: searched bounds rounded
+    down to one significant digit (:func:`robsat_lib.reporting.format_bound`), δ_max of the paper's
+    design to three (it moves by ~1e-4 between machines), peak responses to the paper's two decimals.
+    Inside :func:`another_machine` every one of them must come out the same
+    (tests/test_reproducible.py).
+
+    Parameters
+    ----------
+    table1_mus : tuple of float
+        The μ_a of the Table 1 rows to include (keys ``t1_mu<μ_a>``).
+    tables34 : bool
+        Include the peaks of Tables 3 and 4 (keys ``t3_<controller>_d<story>`` in cm and
+        ``t3_<controller>_a<story>`` in m/s²; ``t4p_…`` for θ_i = +0.4, ``t4m_…`` for −0.4).
+
+    Returns
+    -------
+    dict of str
+        {name: printed text}.
+    """
+    from .reporting import format_bound, format_significant
+    out = {}
+    for mu, row in table1_bounds(tuple(map(float, table1_mus))).items():
+        out[f"t1_mu{mu:g}"] = format_bound(row["reported"])
+    out["slice_reach"] = format_bound(largest_upper(params=SLICE, relax=False, **SLICE_SEARCH)["reported"])
+    out["qs_radius"] = format_bound(symmetric_quadratic_radius()["reported"])
+    out["design_delta_max"] = format_significant(example_design(0.4)["delta_max"], 3)
+    if tables34:
+        key = lambda name: name.lower().replace(" ", "")
+        for prefix, table in (("t3", table3()), ("t4p", table4()[0.4]), ("t4m", table4()[-0.4])):
+            for name, peaks in table.items():
+                for j in range(3):
+                    out[f"{prefix}_{key(name)}_d{j + 1}"] = f"{peaks['drift_cm'][j]:.2f}"
+                    out[f"{prefix}_{key(name)}_a{j + 1}"] = f"{peaks['acc'][j]:.2f}"
+    return out
+
+
+__all__ += ["another_machine", "headline_numbers", "TABLE1_MUS", "SLICE", "SLICE_SEARCH"]

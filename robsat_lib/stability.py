@@ -65,6 +65,7 @@ Numerics (see DESIGN.md, "Numerics that matter")
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 import warnings
@@ -80,7 +81,7 @@ from .building import AffineSystem, check_box
 __all__ = [
     "Certificate", "CheckResult", "BoxSearch", "LMIProblem", "CvxpyLMIProblem",
     "quadratic_stability", "aqs", "check_certificate", "largest_box", "check_Ma",
-    "NORMALIZATIONS", "rank_one_factors",
+    "NORMALIZATIONS", "rank_one_factors", "MARGIN_TOL", "SEARCH_MARGIN", "solver_settings",
 ]
 
 NORMALIZATIONS = ("min_trace", "plain", "radius", "min_norm")
@@ -89,6 +90,13 @@ NORMALIZATIONS = ("min_trace", "plain", "radius", "min_norm")
 # accurate to a few ulps of that size (≈ n·2.2e-16 ≈ 1e-15 for n = 6), so 1e-12 keeps a
 # safety factor of about a thousand above rounding.
 MARGIN_TOL = 1e-12
+# Smallest margin a *searched* bound (largest_box: Table 1, the slice's reach, ...) must have.
+# A relative change ε of the data (m, k, c, hence every entry of A0 and A_i; or another machine's
+# rounding in forming them) moves A(ω)ᵀQ + QA(ω) by at most 2‖ΔA‖‖Q‖ ≤ 2√n·ε‖A‖‖Q‖ ≈ 2.5ε·size for
+# n = 6, i.e. a size-relative margin by at most 2.5ε. At 1e-9 a certificate survives any change of
+# the data up to 4e-10 (four times the 1e-10 that tests/test_reproducible.py applies), and it sits
+# a thousand times above MARGIN_TOL, where the margins of solver points are no longer rounding noise.
+SEARCH_MARGIN = 1e-9
 _RHO_MIN = 1e14            # reach a Farkas certificate needs to refute (see _dual_certificate_ok)
 _EPS_MA = 1e-3             # strict (19)/(25): L + M̃_a ⪯ −_EPS_MA·‖M̃_a‖·I in scaled units
 # Clarabel settings tried in turn until the numpy check decides. Iterative refinement costs
@@ -101,6 +109,26 @@ _ATTEMPTS = (
     {"direct_solve_method": "faer", "max_threads": 1},
     {"direct_solve_method": "qdldl", "max_threads": 1},
 )
+
+
+_EXTRA_SETTINGS: dict = {}
+
+
+@contextlib.contextmanager
+def solver_settings(**settings):
+    """Extra Clarabel settings for every solve inside the ``with`` block (e.g. tighter tolerances).
+
+    They apply on top of each step of the settings ladder, as keyword settings of
+    :meth:`LMIProblem.solve` do, and are restored on exit. Used to check that a result does
+    not depend on the solver's settings (tests/test_reproducible.py).
+    """
+    global _EXTRA_SETTINGS
+    old = _EXTRA_SETTINGS
+    _EXTRA_SETTINGS = {**old, **settings}
+    try:
+        yield
+    finally:
+        _EXTRA_SETTINGS = old
 
 
 # ----------------------------------------------------------------------------- results
@@ -898,7 +926,7 @@ class LMIProblem:
         A, b, cones = self._assemble(V, Cv, cscale)
         tries, solver_time, last, unconverged = [], 0.0, None, None
         for opts in _ATTEMPTS:
-            opts = {**opts, **settings}
+            opts = {**opts, **_EXTRA_SETTINGS, **settings}
             label = opts["direct_solve_method"] + ("" if opts.get("iterative_refinement_enable", True) else "-noIR")
             try:
                 sol = self._clarabel(A, b, cones, opts)
@@ -1053,7 +1081,8 @@ class BoxSearch:
     Attributes
     ----------
     upper : float
-        Largest upper bound θ̄ certified (NaN if none was).
+        Largest upper bound θ̄ certified (NaN if none was) with margin above ``margin_tol``.
+        Its digits beyond the first are not reproducible across machines: print ``reported``.
     lower : float
         The fixed lower bound θ̲.
     certificate : Certificate
@@ -1061,6 +1090,10 @@ class BoxSearch:
     steps : tuple of (float, str)
         Every bound tried and its verdict, in order.
     method : str
+    elapsed : float
+        Wall-clock time of the search (s).
+    margin_tol : float
+        The margin every certificate of the search had to exceed.
     """
 
     upper: float
@@ -1069,15 +1102,23 @@ class BoxSearch:
     steps: tuple
     method: str = ""
     elapsed: float = 0.0
+    margin_tol: float = MARGIN_TOL
+
+    @property
+    def reported(self) -> float:
+        """``upper`` rounded down to one significant digit: the part that holds on every machine."""
+        from .reporting import floor_significant
+        return floor_significant(self.upper, 1)
 
     def __repr__(self):
-        return (f"BoxSearch({self.method}: θ ∈ [{self.lower:g}, {self.upper:.4g}], {len(self.steps)} solves, "
-                f"{self.elapsed:.1f} s)")
+        return (f"BoxSearch({self.method}: θ ∈ [{self.lower:g}, {self.upper:.4g}] (reported {self.reported:g}), "
+                f"margin > {self.margin_tol:g}, {len(self.steps)} solves, {self.elapsed:.1f} s)")
 
 
 def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=None,
-                normalization="min_trace", radius=1e9, upper_bracket=(0.01, 1000.0), rtol=1e-2,
-                max_steps=40, progress=True, desc=None, grid_points=7, **kw) -> BoxSearch:
+                normalization="min_norm", radius=1e9, upper_bracket=(0.01, 1000.0), rtol=1e-2,
+                max_steps=40, progress=True, desc=None, grid_points=7, margin_tol=SEARCH_MARGIN,
+                **kw) -> BoxSearch:
     """The largest certified upper bound θ̄ (same for every θ_i) with θ̲ fixed, by bisection.
 
     Parameters
@@ -1087,7 +1128,11 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
         θ̲ for every parameter (Table 1: −0.99).
     method : {"aqs", "quadratic"}
     relax, Ma, normalization, radius
-        As in :func:`aqs` (M_a = μ_a I gives Table 1's rows).
+        As in :func:`aqs` (M_a = μ_a I gives Table 1's rows). The default normalisation is
+        ``"min_norm"``: its optimum is unique, so the check margin of each box — and hence each
+        verdict of the search — is a function of the box alone. ``"min_trace"`` fixes only P0, and
+        the margin of its point depends on which of many P1 … PK the solver lands on (on chapter 3's
+        slice this moved the searched bound by a factor of four under a 1e-10 change of the data).
     upper_bracket : (float, float)
         θ̄ is searched in this interval: first on ``grid_points`` values spaced geometrically
         in θ̄ − θ̲, from the top down, then by geometric bisection between the largest
@@ -1095,10 +1140,15 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
         while a larger one passes, so the grid comes first).
     rtol : float
         Stop when the bracket's relative width is below ``rtol``.
+    margin_tol : float
+        The numpy check margin a box needs to count as certified in the search: by default
+        :data:`SEARCH_MARGIN` (1e-9), at which a 1e-10 change of the data cannot undo a
+        certificate; :data:`MARGIN_TOL` (1e-12, the floor of a proof) searches as far as the
+        check can vouch for, to a bound whose digits depend on the machine.
     progress : bool
         Show a tqdm.auto progress bar.
     **kw
-        Passed to :func:`aqs` / :func:`quadratic_stability` (``ma_margin``, ``margin_tol``,
+        Passed to :func:`aqs` / :func:`quadratic_stability` (``ma_margin``,
         Clarabel settings). ``first_proof`` defaults to True here: a search needs verdicts,
         not optimal P, so the first point that passes the numpy check decides.
 
@@ -1122,6 +1172,9 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
     M = check_Ma(Ma, system.n)
 
     kw.setdefault("first_proof", True)        # only the verdict matters here
+    if not (np.isfinite(margin_tol) and margin_tol > 0):
+        raise ValueError(f"margin_tol must be a positive number, got {margin_tol!r}")
+    kw["margin_tol"] = float(margin_tol)
 
     def verdict(ub):
         if method == "quadratic":
@@ -1150,7 +1203,7 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
         if best_cert is None or above is None:
             bar.close()
             return BoxSearch(best, float(lower), best_cert, tuple(steps),
-                             best_cert.method if best_cert else method, time.perf_counter() - t0)
+                             best_cert.method if best_cert else method, time.perf_counter() - t0, float(margin_tol))
         a, b = best, float(above)
         for _ in range(max_steps):
             if (b - lower) / (a - lower) - 1 < rtol:
@@ -1163,4 +1216,5 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
                 b = mid
     finally:
         bar.close()
-    return BoxSearch(best, float(lower), best_cert, tuple(steps), best_cert.method, time.perf_counter() - t0)
+    return BoxSearch(best, float(lower), best_cert, tuple(steps), best_cert.method, time.perf_counter() - t0,
+                     float(margin_tol))

@@ -1,0 +1,74 @@
+"""How the book prints a computed number: only the digits its computation makes meaningful.
+
+A number that another machine (another BLAS kernel, a 1e-10 change of the building's data, other
+solver settings) would print differently is noise, not a result. Searched bounds (the largest
+certified box of Table 1, the reach on a slice) move by several per cent between such machines,
+because the margins of the solver's points do (see :data:`robsat_lib.stability.SEARCH_MARGIN`),
+so they are printed rounded *down* to one significant digit: a certified box contains every
+smaller box with the same lower bound, so the rounded value is still certified, and the reader
+is told no more than is known. tests/test_reproducible.py recomputes every headline number on a
+simulated other machine and compares the printed text.
+"""
+from __future__ import annotations
+
+import math
+
+__all__ = ["floor_significant", "format_bound", "format_significant"]
+
+
+def floor_significant(x: float, digits: int = 1) -> float:
+    """``x`` rounded down to ``digits`` significant digits (NaN and ±inf pass through).
+
+    >>> floor_significant(189.07), floor_significant(5.41), floor_significant(26.4, 2)
+    (100.0, 5.0, 26.0)
+    """
+    x = float(x)
+    if not math.isfinite(x) or x == 0:
+        return x
+    if int(digits) < 1:
+        raise ValueError(f"digits must be a positive integer, got {digits!r}")
+    e = math.floor(math.log10(abs(x))) - int(digits) + 1
+    q = math.floor(x / 10.0 ** e)
+    # guard against x / 10**e landing just below an integer that x really is (e.g. 0.3 / 0.1)
+    if (q + 1) * 10.0 ** e <= x:
+        q += 1
+    return q * 10.0 ** e
+
+
+def format_bound(x: float, digits: int = 1) -> str:
+    """A searched bound as printed: rounded down to ``digits`` significant digits, no trailing noise.
+
+    >>> format_bound(189.07), format_bound(5.41), format_bound(0.0183), format_bound(float("nan"))
+    ('100', '5', '0.01', 'none')
+    """
+    v = floor_significant(x, digits)
+    if not math.isfinite(v):
+        return "none"
+    return f"{v:.{max(int(digits) - 1 - math.floor(math.log10(abs(v))), 0)}f}"
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def format_significant(x: float, digits: int = 3) -> str:
+    """``x`` rounded to ``digits`` significant digits, as prose prints it.
+
+    Plain digits for 1e-3 ≤ |x| < 1e6 (thousands separated by a space), otherwise
+    a power of ten: ``"1.85×10⁷"``.
+
+    >>> format_significant(18532.4), format_significant(0.0012345, 2), format_significant(3.2e7)
+    ('18 500', '0.0012', '3.20×10⁷')
+    """
+    x = float(x)
+    if not math.isfinite(x):
+        return str(x)
+    if int(digits) < 1:
+        raise ValueError(f"digits must be a positive integer, got {digits!r}")
+    if x == 0:
+        return "0"
+    r = float(f"{x:.{int(digits)}g}")                   # rounded to the digits
+    e = math.floor(math.log10(abs(r)))
+    if -3 <= e < 6:
+        text = f"{r:,.{max(int(digits) - 1 - e, 0)}f}"
+        return text.replace(",", " ")
+    return f"{r / 10.0 ** e:.{int(digits) - 1}f}×10{str(e).translate(_SUPERSCRIPT)}"
