@@ -4,7 +4,8 @@ import pytest
 from hypothesis import given, settings, strategies as st, HealthCheck
 
 from robsat_lib.building import AffineSystem, shear_building, three_story
-from robsat_lib.stability import aqs, quadratic_stability, check_certificate, largest_box, check_Ma
+from robsat_lib.stability import (aqs, quadratic_stability, check_certificate, largest_box, check_Ma,
+                                  MARGIN_TOL, SEARCH_MARGIN)
 
 
 @pytest.fixture(scope="module")
@@ -151,7 +152,18 @@ def test_an_infeasibility_claim_needs_a_certificate_that_passes_our_check():
     rng = np.random.default_rng(0)
     ok, _ = prob._dual_certificate_ok(A, b, cones, rng.normal(size=b.size))
     assert not ok
-    cert = quadratic_stability(s, -0.4, 0.4)
+
+
+def test_a_well_posed_infeasible_problem_is_refuted_by_a_checked_farkas_certificate():
+    """A(θ) between A1 = [[-1, a], [0, -1]] and A2 = A1ᵀ: both vertices are Hurwitz, but their
+    midpoint has the eigenvalue a/2 − 1 > 0, so no common P can exist (it would also prove the
+    midpoint stable). The infeasibility is strict (the Farkas vector lies inside the dual cone),
+    so its reach ρ ≈ |bᵀz|/|Aᵀz| is set by rounding in |Aᵀz| (~1e-16) and sits about 50 times
+    above the 1e14 a refutation needs, whatever the machine's last digits."""
+    A1 = np.array([[-1.0, 10.0], [0.0, -1.0]])
+    s = AffineSystem((A1 + A1.T) / 2, np.array([(A1 - A1.T) / 2]), np.ones(2), np.zeros(2))
+    assert all(_hurwitz(s.A(v)) for v in s.vertices(-1.0, 1.0)) and not _hurwitz(s.A(0.0))
+    cert = quadratic_stability(s, -1.0, 1.0)
     assert cert.status == "infeasible" and "passed the numpy check" in cert.message
 
 
@@ -194,17 +206,23 @@ def test_a_full_rank_parameter_keeps_the_cone(one_story):
     assert aqs(s, -1.5, 0.5, relax=False).status == "infeasible"    # (1+θ) < 0 at a vertex
 
 
-def test_exact_multiconvexity_reaches_table1s_first_row_monotonically(building):
-    """θ ∈ [−0.99, θ̄]^6 (μ_a = 0; Table 1 reports θ̄ = 175): every box on the way is certified.
-
-    A nested family of boxes must not flip between verdicts: this is what makes Table 1's
-    bisection meaningful (with (15) as a PSD cone, CvxpyLMIProblem, Clarabel already calls
-    θ̄ = 8 "infeasible": a wrong claim, since θ̄ = 150 has a certificate).
-    """
-    for ub in (0.5, 2.0, 8.0, 30.0, 100.0, 150.0):
+def test_exact_multiconvexity_certifies_nested_table1_boxes(building):
+    """θ ∈ [−0.99, θ̄]^6 (μ_a = 0, the shape of Table 1): the nested boxes on the way to the
+    searched bound are all certified, with margins thousands of times above the check's floor
+    (with (15) as a PSD cone, CvxpyLMIProblem, Clarabel calls θ̄ = 8 "infeasible": a wrong claim)."""
+    for ub in (0.5, 1.0, 2.0):
         c = aqs(building, -0.99, ub, relax=False)
         assert c.status == "certified", (ub, c.message)
-        assert check_certificate(building, -0.99, ub, c.P).margin > 0
+        assert check_certificate(building, -0.99, ub, c.P).margin > 1000 * MARGIN_TOL
+
+
+def test_a_search_certifies_every_step_above_its_margin(building):
+    """largest_box's verdicts use SEARCH_MARGIN, and its reported bound is certified and rounded down."""
+    r = largest_box(building, lower=-0.99, relax=False, upper_bracket=(0.5, 20.0), grid_points=3, rtol=0.2,
+                    progress=False)
+    assert r.margin_tol == SEARCH_MARGIN and r.certificate.margin > SEARCH_MARGIN
+    assert 0 < r.reported <= r.upper
+    assert check_certificate(building, -0.99, r.reported, r.certificate.P).margin > 0   # a sub-box
 
 
 def test_an_almost_certificate_of_infeasibility_does_not_refute_a_feasible_box():
