@@ -12,14 +12,23 @@ aborts every request to any other host.  For each page it checks that
 
 A full-page screenshot of each page goes to ``_build/screenshots/``.
 
+Before any browser, ``test_no_page_shows_a_failure`` reads every ``**/*.html`` file of the
+build (no chromium needed, a second or so): no page may hold a Python traceback, an error
+output, a docutils error box or a link to a ``.err.log`` report, and the build may hold no
+``reports/**/*.err.log`` (myst-nb writes one for each notebook that failed to execute; the
+build still succeeds without -W, and the page ships with the traceback and no output after it).  ``page_failures`` / ``book_failures`` do the
+scan; ``tests/test_book_pages.py`` tests them on synthetic pages in the ordinary suite.
+
 Run with ``make browser`` (builds the book and installs chromium first).  Without a built
-book or a chromium the module is skipped.  ``ROBSAT_BOOK_HTML`` points it at another build
-and ``ROBSAT_CHROMIUM`` at another browser binary.
+book every test is skipped, without a chromium (or Playwright) the browser tests are.
+``ROBSAT_BOOK_HTML`` points it at another build and ``ROBSAT_CHROMIUM`` at another browser
+binary.
 """
 
 from __future__ import annotations
 
 import functools
+import html.parser
 import http.server
 import os
 import re
@@ -43,12 +52,14 @@ CHROMIUM_ARGS = [
 ]
 LOOPBACK = {"127.0.0.1", "localhost"}
 
-if not (HTML / "index.html").exists():
-    pytest.skip(f"no built book at {HTML}: run `make book` (or `make browser`)", allow_module_level=True)
-if not CHROMIUM:
-    pytest.skip("chromium is not installed: `apt-get install -y chromium` (or `make browser`)",
-                allow_module_level=True)
-sync_api = pytest.importorskip("playwright.sync_api")
+BOOK_BUILT = (HTML / "index.html").exists()
+NO_BOOK = f"no built book at {HTML}: run `make book` (or `make browser`)"
+# The module imports without a book, a chromium or Playwright (tests/test_book_pages.py
+# imports its scanner); the tests that need them skip, saying why.
+try:
+    from playwright import sync_api
+except ImportError:  # playwright is in the test extra
+    sync_api = None
 
 
 def toc_pages(toc: Path = SOURCE / "_toc.yml") -> list[str]:
@@ -66,14 +77,104 @@ def toc_pages(toc: Path = SOURCE / "_toc.yml") -> list[str]:
 
 PAGES = toc_pages()
 # Pages whose figures have a plotly slider, found in the built HTML (sliders are in the layout JSON).
-SLIDER_PAGES = [p for p in PAGES
-                if re.search(r'"sliders":\s*\[\s*\{', (HTML / f"{p}.html").read_text(errors="replace"))]
+SLIDER_PAGES = [p for p in PAGES if BOOK_BUILT and (HTML / f"{p}.html").exists()
+                and re.search(r'"sliders":\s*\[\s*\{', (HTML / f"{p}.html").read_text(errors="replace"))]
+
+
+# --------------------------------------------------------------------------- static scan
+
+# What a notebook that failed leaves in the built HTML.  myst-nb renders an error output as
+# <div class="output traceback highlight-ipythontb ...">, its text split into pygments spans,
+# so classes are read from the parsed tags and the traceback phrase from the page's text.
+FAILED_OUTPUT_CLASSES = {
+    frozenset({"output", "traceback"}): "an error output (myst-nb's `output traceback`)",
+    frozenset({"output", "error"}): "an error output (`output error`)",
+    frozenset({"highlight-ipythontb"}): "an IPython traceback block (`highlight-ipythontb`)",
+    frozenset({"system-message"}): "a docutils error box (`system-message`)",
+}
+FAILED_TEXT = {
+    "Traceback (most recent call last)": "a Python traceback",
+}
+FAILED_SOURCE = {  # in the raw HTML: attributes, scripts and saved widget state included
+    re.compile(r"\.err\.log\b"): "a reference to a `.err.log` report of a failed notebook",
+    re.compile(r'"output_type"\s*:\s*"error"'): "a saved error output (`\"output_type\": \"error\"`, "
+                                               "e.g. in an Output widget's state)",
+}
+
+
+class _PageText(html.parser.HTMLParser):
+    """The class sets of every tag and the whitespace-normalised text of one page."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.classes: list[frozenset[str]] = []
+        self._text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        for key, value in attrs:
+            if key == "class" and value:
+                self.classes.append(frozenset(value.split()))
+
+    handle_startendtag = handle_starttag
+
+    def handle_data(self, data):
+        self._text.append(data)
+
+    @property
+    def text(self) -> str:
+        return " ".join("".join(self._text).split())
+
+
+def page_failures(source: str) -> list[str]:
+    """What in one built HTML page (its source text) shows a failed notebook; [] if nothing."""
+    parsed = _PageText()
+    parsed.feed(source)
+    parsed.close()
+    found = []
+    for wanted, what in FAILED_OUTPUT_CLASSES.items():
+        n = sum(wanted <= classes for classes in parsed.classes)
+        if n:
+            found.append(f"{n} × {what}")
+    for phrase, what in FAILED_TEXT.items():
+        n = parsed.text.count(phrase)
+        if n:
+            found.append(f"{n} × {what}: {phrase!r}")
+    for pattern, what in FAILED_SOURCE.items():
+        n = len(pattern.findall(source))
+        if n:
+            found.append(f"{n} × {what}")
+    return found
+
+
+def book_failures(html_dir: Path) -> dict[str, list[str]]:
+    """``page_failures`` of every ``**/*.html`` under ``html_dir`` (by relative path), and
+    every ``*.err.log`` file there (myst-nb writes ``reports/<doc>.err.log`` for a notebook
+    that failed to execute)."""
+    failures: dict[str, list[str]] = {}
+    for path in sorted(html_dir.rglob("*.html")):
+        found = page_failures(path.read_text(encoding="utf-8", errors="replace"))
+        if found:
+            failures[path.relative_to(html_dir).as_posix()] = found
+    for log in sorted(html_dir.rglob("*.err.log")):
+        text = re.sub(r"\x1b\[[0-9;]*m", "", log.read_text(errors="replace"))  # ANSI colours
+        last = next(iter(text.strip().splitlines()[-1:]), "")
+        failures[log.relative_to(html_dir).as_posix()] = [f"a failed notebook's report, ending {last!r}"]
+    return failures
+
+
+@pytest.mark.skipif(not BOOK_BUILT, reason=NO_BOOK)
+def test_no_page_shows_a_failure():
+    failures = book_failures(HTML)
+    assert not failures, f"the build at {HTML} holds failures:\n" + "\n".join(
+        f"  {name}: " + "; ".join(found) for name, found in failures.items())
 
 
 # --------------------------------------------------------------------------- fixtures
 
 @pytest.fixture(scope="module")
 def server():
+    if not BOOK_BUILT:
+        pytest.skip(NO_BOOK)
     handler = functools.partial(_QuietHandler, directory=str(HTML))
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)  # port 0: a free port
     thread = threading.Thread(target=httpd.serve_forever, daemon=True)
@@ -90,6 +191,10 @@ class _QuietHandler(http.server.SimpleHTTPRequestHandler):
 
 @pytest.fixture(scope="module")
 def browser_context():
+    if not CHROMIUM:
+        pytest.skip("chromium is not installed: `apt-get install -y chromium` (or `make browser`)")
+    if sync_api is None:
+        pytest.skip("playwright is not installed (it is in the test extra)")
     profile = tempfile.mkdtemp(prefix="robsat-chromium-")  # a fresh user-data-dir
     pw = sync_api.sync_playwright().start()
     try:
