@@ -58,9 +58,12 @@ _static/.vendored: package.json package-lock.json scripts/vendor_js.sh
 # A clean build every time: Sphinx re-reads only changed pages, so an incremental
 # build would hide the warnings (-W) of the others, and cached notebook outputs
 # would not notice a change in robsat_lib.
+# Then no page may show a traceback or an error output, nor the build hold a failed
+# notebook's reports/*.err.log (a scan of the HTML, no browser: tests/test_browser.py).
 book: $(STAMP) vendor
 	rm -rf _build
 	$(VENV)/bin/jupyter-book build . -W -n --keep-going
+	$(PY) -m pytest -q -p no:cacheprovider tests/test_browser.py -k test_no_page_shows_a_failure
 
 unit: $(STAMP)
 	$(PY) -m pytest -q -n 2 tests --ignore=tests/test_browser.py --ignore=tests/test_browser_lab.py
