@@ -27,13 +27,34 @@ def printed_here():
     return ex.headline_numbers(table1_mus=MUS)
 
 
-@pytest.mark.parametrize("machine", list(MACHINES))
-def test_headline_numbers_print_the_same_on_another_machine(printed_here, machine):
+def _printed_on(machine):
     with ex.another_machine(**MACHINES[machine]):
-        there = ex.headline_numbers(table1_mus=MUS)
-    assert there.keys() == printed_here.keys()
-    changed = {k: (printed_here[k], there[k]) for k in printed_here if there[k] != printed_here[k]}
+        return ex.headline_numbers(table1_mus=MUS)
+
+
+def _assert_same(here, there, machine):
+    assert there.keys() == here.keys()
+    changed = {k: (here[k], there[k]) for k in here if there[k] != here[k]}
     assert not changed, f"printed differently on {machine}: {changed}"
+
+
+# one class per machine: pytest-xdist's --dist loadscope then spreads them over the workers
+class TestDataPerturbedSigns0:
+    def test_headline_numbers_print_the_same(self, printed_here):
+        machine = "data +-1e-10 (signs 0)"
+        _assert_same(printed_here, _printed_on(machine), machine)
+
+
+class TestDataPerturbedSigns1:
+    def test_headline_numbers_print_the_same(self, printed_here):
+        machine = "data +-1e-10 (signs 1)"
+        _assert_same(printed_here, _printed_on(machine), machine)
+
+
+class TestTighterClarabelTolerances:
+    def test_headline_numbers_print_the_same(self, printed_here):
+        machine = "tighter Clarabel tolerances"
+        _assert_same(printed_here, _printed_on(machine), machine)
 
 
 def test_the_headline_numbers_are_real_results(printed_here):
