@@ -325,7 +325,7 @@ def _table1_row(mu_a: float, lower: float, upper_bracket: tuple, rtol: float, re
     so that chapters asking for the same row share one cache entry)."""
     from .synthesis import bounds_table
     extra = {} if ma_margin is None else {"ma_margin": float(ma_margin)}
-    (_, r), = bounds_table(_building(), mus=(mu_a,), lower=lower, normalization="min_norm", relax=relax,
+    (_, r), = bounds_table(_building(), mus=(mu_a,), lower=lower, normalization="min_trace", relax=relax,
                            upper_bracket=upper_bracket, rtol=rtol, progress=False, margin_tol=margin_tol, **extra)
     return _search_summary(r)
 
@@ -338,7 +338,7 @@ def table1_bounds(mu_as=(0.0, 10.0, 50.0, 100.0, 500.0), lower: float = -0.99, u
 
     Each row is :func:`robsat_lib.synthesis.bounds_table` (the search of
     :func:`robsat_lib.stability.largest_box`: a geometric grid from the top of
-    ``upper_bracket`` down, then bisection to relative width ``rtol``), smallest-norm P.
+    ``upper_bracket`` down, then bisection to relative width ``rtol``), min-trace P.
 
     Parameters
     ----------
@@ -358,8 +358,8 @@ def table1_bounds(mu_as=(0.0, 10.0, 50.0, 100.0, 500.0), lower: float = -0.99, u
     Returns
     -------
     dict
-        {μ_a: {"upper" (NaN if nothing was certified), "reported" (upper rounded down to one
-        significant digit: what the book prints), "steps" [(θ̄, verdict)], "n_solves",
+        {μ_a: {"upper" (NaN if nothing was certified), "reported" (upper rounded down to a power
+        of ten: what the book prints), "steps" [(θ̄, verdict)], "n_solves",
         "elapsed" (s), "per_solve" (s), "margin" (numpy check margin of the last certificate),
         "margin_tol", "method"}}.
     """
@@ -769,19 +769,19 @@ def symmetric_quadratic_radius(params: tuple | None = None, rmin: float = 1e-4, 
     """Largest r with quadratic stability certified on the box |θ_i| ≤ r (bisection, geometric).
 
     ``params`` selects a slice (see :func:`slice_system`); None means all six parameters.
-    Every certificate must have a check margin above ``margin_tol``. Returns ``radius`` (largest
-    certified r), ``reported`` (radius rounded down to one significant digit), ``refused``
+    Every certificate must come from a converged solve with a check margin above ``margin_tol``.
+    Returns ``radius`` (largest certified r), ``reported`` (radius rounded down to a power of ten), ``refused``
     (smallest r not certified) and ``steps``.
     """
-    from .reporting import floor_significant
+    from .reporting import floor_decade
     from .stability import quadratic_stability
     system = _building() if params is None else slice_system(params)
     steps = []
-    verdict = lambda r: quadratic_stability(system, -r, r, margin_tol=margin_tol).status
+    verdict = lambda r: quadratic_stability(system, -r, r, margin_tol=margin_tol, converged_only=True).status
     for r in (rmax, rmin):
         steps.append((r, verdict(r)))
     if steps[0][1] == "certified":
-        return {"radius": rmax, "reported": floor_significant(rmax), "refused": float("nan"), "steps": steps}
+        return {"radius": rmax, "reported": floor_decade(rmax), "refused": float("nan"), "steps": steps}
     if steps[1][1] != "certified":
         return {"radius": float("nan"), "reported": float("nan"), "refused": rmin, "steps": steps}
     lo, hi = rmin, rmax
@@ -790,12 +790,12 @@ def symmetric_quadratic_radius(params: tuple | None = None, rmin: float = 1e-4, 
         st = verdict(mid)
         steps.append((mid, st))
         lo, hi = (mid, hi) if st == "certified" else (lo, mid)
-    return {"radius": lo, "reported": floor_significant(lo), "refused": hi, "steps": steps}
+    return {"radius": lo, "reported": floor_decade(lo), "refused": hi, "steps": steps}
 
 
 @cached
 def largest_upper(params: tuple | None = None, lower: float = -0.99, method: str = "aqs", relax=False,
-                  upper_bracket: tuple = (1.0, 1000.0), rtol: float = 1e-2, normalization: str = "min_norm",
+                  upper_bracket: tuple = (1.0, 1000.0), rtol: float = 1e-2, normalization: str = "min_trace",
                   fallback: str | None = None, margin_tol: float = SEARCH_MARGIN) -> dict:
     """Table 1's search (θ̲ fixed, largest certified θ̄) through :func:`robsat_lib.stability.largest_box`.
 
@@ -804,7 +804,7 @@ def largest_upper(params: tuple | None = None, lower: float = -0.99, method: str
     an array: N_i = λ_i I fixed). ``fallback`` is the engine's second solver (None: CLARABEL only; a
     failed solve then counts as "not certified" instead of costing a slow SCS run). ``margin_tol`` is
     the check margin each certificate must exceed (:data:`robsat_lib.stability.SEARCH_MARGIN`).
-    Returns ``upper``, ``reported`` (rounded down to one significant digit), ``steps`` ((θ̄, verdict)
+    Returns ``upper``, ``reported`` (rounded down to a power of ten), ``steps`` ((θ̄, verdict)
     pairs), ``n_solves``, ``elapsed`` (s, wall clock of the whole search), ``per_solve`` (s),
     ``method``, ``margin`` and ``margin_tol``.
     """
@@ -829,7 +829,7 @@ def headline_numbers(table1_mus: tuple = TABLE1_MUS, tables34: bool = True) -> d
     """Every headline number of the book, as the text that the book prints (glued into its prose).
 
     Each value is formatted to the digits its computation makes meaningful: searched bounds rounded
-    down to one significant digit (:func:`robsat_lib.reporting.format_bound`), δ_max of the paper's
+    down to a power of ten (:func:`robsat_lib.reporting.format_bound`), δ_max of the paper's
     design to three (it moves by ~1e-4 between machines), peak responses to the paper's two decimals.
     Inside :func:`another_machine` every one of them must come out the same
     (tests/test_reproducible.py).

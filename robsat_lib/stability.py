@@ -900,7 +900,7 @@ class LMIProblem:
 
     # ..................................................................... solve
     def solve(self, lower, upper, Ma=None, solver="CLARABEL", fallback=None, margin_tol=MARGIN_TOL,
-              ma_margin=None, first_proof=False, **settings) -> Certificate:
+              ma_margin=None, first_proof=False, converged_only=False, **settings) -> Certificate:
         """Solve for the box [lower, upper] (and M_a) and return a checked :class:`Certificate`.
 
         ``settings`` are Clarabel settings (e.g. ``max_iter``, ``tol_gap_rel``). ``solver`` must
@@ -911,7 +911,10 @@ class LMIProblem:
         numpy margin that floating point can still vouch for on very large boxes.
         A point that passes the check but comes from an unconverged solve is a proof, not
         necessarily the normalisation's optimum, so the other settings are tried first; with
-        ``first_proof=True`` (searches that need only the verdict) it is returned at once.
+        ``first_proof=True`` it is returned at once. With ``converged_only=True`` such points
+        do not count at all: only a converged solve decides, so the verdict is a property of the
+        normalisation's optimum (unique for ``"min_norm"``) rather than of where the solver
+        happened to stop, whose margin can be twice the optimum's or less (searches use this).
         """
         if str(solver).upper() != "CLARABEL":
             raise ValueError(f"solver must be 'CLARABEL' for the direct formulation, got {solver!r}")
@@ -958,7 +961,7 @@ class LMIProblem:
                            objective_low=float(sol.obj_val_dual) * cscale if converged else None)
             if converged and cert.status in ("certified", "infeasible"):
                 return dataclasses.replace(cert, message=cert.message + " (Clarabel " + "; ".join(tries) + ")")
-            if cert.status == "certified" and unconverged is None:
+            if cert.status == "certified" and unconverged is None and not converged_only:
                 unconverged = cert      # a proof, but maybe not the normalisation's optimum: last resort
                 if first_proof:
                     break
@@ -1082,7 +1085,7 @@ class BoxSearch:
     ----------
     upper : float
         Largest upper bound θ̄ certified (NaN if none was) with margin above ``margin_tol``.
-        Its digits beyond the first are not reproducible across machines: print ``reported``.
+        Its digits are not reproducible across machines: print ``reported``.
     lower : float
         The fixed lower bound θ̲.
     certificate : Certificate
@@ -1106,9 +1109,10 @@ class BoxSearch:
 
     @property
     def reported(self) -> float:
-        """``upper`` rounded down to one significant digit: the part that holds on every machine."""
-        from .reporting import floor_significant
-        return floor_significant(self.upper, 1)
+        """``upper`` rounded down to a power of ten: the part that holds on every machine
+        (:func:`robsat_lib.reporting.floor_decade` says why not one significant digit)."""
+        from .reporting import floor_decade
+        return floor_decade(self.upper)
 
     def __repr__(self):
         return (f"BoxSearch({self.method}: θ ∈ [{self.lower:g}, {self.upper:.4g}] (reported {self.reported:g}), "
@@ -1116,7 +1120,7 @@ class BoxSearch:
 
 
 def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=None,
-                normalization="min_norm", radius=1e9, upper_bracket=(0.01, 1000.0), rtol=1e-2,
+                normalization="min_trace", radius=1e9, upper_bracket=(0.01, 1000.0), rtol=1e-2,
                 max_steps=40, progress=True, desc=None, grid_points=7, margin_tol=SEARCH_MARGIN,
                 **kw) -> BoxSearch:
     """The largest certified upper bound θ̄ (same for every θ_i) with θ̲ fixed, by bisection.
@@ -1128,11 +1132,7 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
         θ̲ for every parameter (Table 1: −0.99).
     method : {"aqs", "quadratic"}
     relax, Ma, normalization, radius
-        As in :func:`aqs` (M_a = μ_a I gives Table 1's rows). The default normalisation is
-        ``"min_norm"``: its optimum is unique, so the check margin of each box — and hence each
-        verdict of the search — is a function of the box alone. ``"min_trace"`` fixes only P0, and
-        the margin of its point depends on which of many P1 … PK the solver lands on (on chapter 3's
-        slice this moved the searched bound by a factor of four under a 1e-10 change of the data).
+        As in :func:`aqs` (M_a = μ_a I gives Table 1's rows).
     upper_bracket : (float, float)
         θ̄ is searched in this interval: first on ``grid_points`` values spaced geometrically
         in θ̄ − θ̲, from the top down, then by geometric bisection between the largest
@@ -1149,8 +1149,9 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
         Show a tqdm.auto progress bar.
     **kw
         Passed to :func:`aqs` / :func:`quadratic_stability` (``ma_margin``,
-        Clarabel settings). ``first_proof`` defaults to True here: a search needs verdicts,
-        not optimal P, so the first point that passes the numpy check decides.
+        Clarabel settings). ``converged_only`` defaults to True here: the verdict at each box
+        comes from the normalisation's optimum, not from an unconverged point whose margin
+        depends on where the solver stopped, so that the search is reproducible.
 
     Returns
     -------
@@ -1171,7 +1172,7 @@ def largest_box(system: AffineSystem, lower=-0.99, method="aqs", relax=True, Ma=
         raise ValueError(f"method must be 'aqs' or 'quadratic', got {method!r}")
     M = check_Ma(Ma, system.n)
 
-    kw.setdefault("first_proof", True)        # only the verdict matters here
+    kw.setdefault("converged_only", True)     # verdicts of the optimum, not of where a solver stopped
     if not (np.isfinite(margin_tol) and margin_tol > 0):
         raise ValueError(f"margin_tol must be a positive number, got {margin_tol!r}")
     kw["margin_tol"] = float(margin_tol)

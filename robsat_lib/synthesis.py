@@ -243,14 +243,13 @@ def delta_max_table(system: AffineSystem, mus=(50, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4)
     return rows
 
 
-def bounds_table(system: AffineSystem, mus=(0, 10, 50, 100, 500), lower=-0.99, normalization="min_norm",
+def bounds_table(system: AffineSystem, mus=(0, 10, 50, 100, 500), lower=-0.99, normalization="min_trace",
                  radius=1e9, relax=False, upper_bracket=(0.5, 1000.0), rtol=2e-2, progress=True, ma_margin=None,
                  margin_tol=SEARCH_MARGIN):
     """Table 1: the largest certified θ̄ (θ̲ fixed) against μ_a with M_a = μ_a I.
 
-    Defaults: Theorem 1's own LMIs (13), (15), (19) with the smallest-norm P (scale-free, so
-    every μ_a > 0 has the same box in exact arithmetic, and unique, so that each verdict of the
-    search depends on the box alone; see :func:`robsat_lib.stability.largest_box`). ``ma_margin`` is the slack ε
+    Defaults: Theorem 1's own LMIs (13), (15), (19) with the min-trace P (scale-free, so
+    every μ_a > 0 has the same box in exact arithmetic). ``ma_margin`` is the slack ε
     demanded beyond M_a (see :meth:`robsat_lib.stability.LMIProblem.solve`): on boxes this
     large the default 1e-3 leaves a margin too thin for floating point to vouch for, and
     ε = 1 recovers the μ_a = 0 box. ``margin_tol`` is the check margin each certificate of the

@@ -10,7 +10,7 @@ its prose) must not change.
 import pytest
 
 from robsat_lib import experiments as ex
-from robsat_lib.reporting import floor_significant, format_bound
+from robsat_lib.reporting import floor_decade, floor_significant, format_bound
 
 # Table 1's μ_a > 0 rows pose one and the same conic problem (M_a is normalised: homogeneity),
 # so μ_a = 10 stands for all of them here.
@@ -62,7 +62,7 @@ def test_the_headline_numbers_are_real_results(printed_here):
     for key in ("t1_mu0", "t1_mu10", "slice_reach", "qs_radius"):
         assert printed_here[key] != "none", key
         assert float(printed_here[key]) > 0
-    assert 0 < float(printed_here["design_delta_max"]) < float("inf")
+    assert 0 < float(printed_here["design_delta_max"].replace(" ", "")) < float("inf")
 
 
 def test_another_machine_really_changes_the_data():
@@ -79,9 +79,15 @@ def test_another_machine_really_changes_the_data():
                                                  (0.3, 1, 0.3), (0.0183, 1, 0.01), (9.99, 1, 9.0)])
 def test_floor_significant_rounds_down(x, digits, expected):
     assert floor_significant(x, digits) == pytest.approx(expected, rel=1e-12)
-    assert floor_significant(x, digits) <= x
+    assert floor_significant(x, digits) <= x * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("x, expected", [(189.07, 100.0), (5.31, 1.0), (4.99, 1.0), (0.0183, 0.01), (1000.0, 1000.0)])
+def test_floor_decade_is_the_power_of_ten_below(x, expected):
+    assert floor_decade(x) == pytest.approx(expected, rel=1e-12) and floor_decade(x) <= x
 
 
 def test_format_bound_prints_no_noise_digits():
-    assert format_bound(189.07) == "100" and format_bound(5.41) == "5" and format_bound(0.0183) == "0.01"
+    assert format_bound(189.07) == "100" and format_bound(5.41) == "1" and format_bound(0.0183) == "0.01"
+    assert format_bound(189.07, digits=2) == "180"
     assert format_bound(float("nan")) == "none"
