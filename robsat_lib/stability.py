@@ -91,11 +91,11 @@ NORMALIZATIONS = ("min_trace", "plain", "radius", "min_norm")
 # safety factor of about a thousand above rounding.
 MARGIN_TOL = 1e-12
 # Smallest margin a *searched* bound (largest_box: Table 1, the slice's reach, ...) must have.
-# A relative change ε of the data (m, k, c, hence every entry of A0 and A_i; or another machine's
-# rounding in forming them) moves A(ω)ᵀQ + QA(ω) by at most 2‖ΔA‖‖Q‖ ≤ 2√n·ε‖A‖‖Q‖ ≈ 2.5ε·size for
-# n = 6, i.e. a size-relative margin by at most 2.5ε. At 1e-9 a certificate survives any change of
-# the data up to 4e-10 (four times the 1e-10 that tests/test_reproducible.py applies), and it sits
-# a thousand times above MARGIN_TOL, where the margins of solver points are no longer rounding noise.
+# A relative change ε of m, k, c (or another machine's rounding in forming the data) changes the
+# entries k/m, c/m of A0 and A_i by at most 2ε, so for a fixed Q it moves A(ω)ᵀQ + QA(ω) by at most
+# 2‖ΔA‖‖Q‖ ≤ 4√n·ε‖A‖‖Q‖ = 2√n·ε·size: a size-relative margin moves by at most 2√6·ε ≈ 4.9ε. At 1e-9
+# a certificate survives any change of the data up to 2e-10 (twice the 1e-10 that
+# tests/test_reproducible.py applies), and it sits a thousand times above MARGIN_TOL.
 SEARCH_MARGIN = 1e-9
 _RHO_MIN = 1e14            # reach a Farkas certificate needs to refute (see _dual_certificate_ok)
 _EPS_MA = 1e-3             # strict (19)/(25): L + M̃_a ⪯ −_EPS_MA·‖M̃_a‖·I in scaled units
@@ -365,7 +365,7 @@ def check_certificate(system: AffineSystem, lower, upper, P, N=None, Ma=None) ->
     eq = np.linalg.eigvalsh(_sym(Qv))
     pos = float(np.min(eq[:, 0] / np.maximum(np.abs(eq[:, -1]), 1e-300)))
     return CheckResult(margin=min(lyap, pos), lyapunov_margin=lyap, positivity_margin=pos,
-                       convexity_violation=float(max(np.max(nu, initial=0.0), np.max(eta, initial=0.0))))
+                       convexity_violation=float(max(np.max(nu, initial=0.0), np.max(eta, initial=0.0))) + 0.0)
 
 
 def rank_one_factors(Ai, rtol: float = 1e-12):
