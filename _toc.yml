@@ -16,4 +16,5 @@ parts:
       - file: book/lab
   - caption: Back matter
     chapters:
+      - file: book/design  # docs/design.md, the design notes of the repository
       - file: book/references
