@@ -147,10 +147,9 @@ def test_an_infeasibility_claim_needs_a_certificate_that_passes_our_check():
     from robsat_lib.stability import get_problem
     s = three_story()
     prob = get_problem(s, quadratic=True)
-    V = s.vertices(-0.4, 0.4)
-    A, b, cones = prob._assemble(V, np.broadcast_to(np.eye(s.n), (V.shape[0], s.n, s.n)).copy())
+    A, b, cones = prob.conic_data(-0.4, 0.4)
     rng = np.random.default_rng(0)
-    ok, _ = prob._dual_certificate_ok(A, b, cones, rng.normal(size=b.size))
+    ok, _ = prob.check_farkas(A, b, cones, rng.normal(size=b.size))
     assert not ok
 
 
@@ -176,9 +175,9 @@ def test_rank_one_multiconvexity_as_equalities_is_never_worse_than_the_cone(buil
     guaranteed half is asserted: the equality form certifies, and when the cone form certifies
     too, its objective cannot beat the exact optimum by more than its feasibility tolerance.
     """
-    from robsat_lib.stability import get_problem, CvxpyLMIProblem, _scaling
+    from robsat_lib.stability import get_problem, CvxpyLMIProblem, scaling
     prob = get_problem(building, relax=False)
-    assert prob._T is not None and prob.ny < prob.nx
+    assert prob.uses_rank_one_reduction and prob.ny < prob.nx
     c = prob.solve(-0.4, 0.4)
     assert c.status == "certified", c.message
     ref = CvxpyLMIProblem(building, relax=False).solve(-0.4, 0.4, fallback=None)
@@ -186,7 +185,7 @@ def test_rank_one_multiconvexity_as_equalities_is_never_worse_than_the_cone(buil
     if ref.certified:
         assert c.objective <= ref.objective * (1 + 1e-3)
     # each A_iᵀP_i + P_iA_i is 2α_i v vᵀ: rank one and ⪰ 0 up to rounding
-    sc = _scaling(building)
+    sc = scaling(building)
     Pt = sc.to_scaled(c.P, time=False)
     for i in range(building.K):
         Ci = sc.Ai[i].T @ Pt[i + 1] + Pt[i + 1] @ sc.Ai[i]
@@ -201,7 +200,7 @@ def test_a_full_rank_parameter_keeps_the_cone(one_story):
     A0 = one_story.A0
     s = AffineSystem(A0, np.stack([A0]), one_story.B, one_story.E)
     prob = get_problem(s, relax=False)
-    assert prob._T is None
+    assert not prob.uses_rank_one_reduction
     assert aqs(s, -0.5, 0.5, relax=False).status == "certified"     # A(θ) = (1+θ)A0: stable for θ > −1
     assert aqs(s, -1.5, 0.5, relax=False).status == "infeasible"    # (1+θ) < 0 at a vertex
 
