@@ -77,6 +77,8 @@ The package, in the order of the pipeline:
 * :mod:`.cvxpy_reference`: ``CvxpyLMIProblem``, imported (with cvxpy) only when asked for;
 * :mod:`.verdicts`: :func:`quadratic_stability`, :func:`aqs`;
 * :mod:`.search`: :func:`largest_box`, :class:`BoxSearch`.
+
+See docs/design.md for the pipeline and the numerics.
 """
 from .results import Status, CheckResult, Certificate
 from .scaling import Scaling, scaling
