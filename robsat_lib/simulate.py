@@ -4,7 +4,8 @@ The plant ẋ = A(θ)x + B u + E ẍ_g (28) is discretised exactly at a sub-step
 the control is sampled and held over each step (zero-order hold), and the ground
 acceleration is linearly interpolated between record samples (first-order hold),
 which the augmented matrix exponential integrates without error. The force is
-clipped to ±u_max (10).
+clipped to ±u_max (10), and u_max has one source: the law's own (a law's ``u_max``
+sets its amplitude and its limit; :func:`simulate` refuses a different one).
 
 Every controller of the book has the form u = −u_c·φ(g·x) with φ a clipped line
 (``law="sat"``) or a sign (``law="sign"``), so a single compiled kernel (numba)
@@ -31,6 +32,7 @@ except ImportError:  # pragma: no cover
 __all__ = ["Response", "simulate", "discretize", "DivergenceWarning", "LAWS"]
 
 LAWS = {"none": 0, "sat": 1, "sign": 2}
+DEFAULT_U_MAX = 700.0   # N: the paper's actuator, for a plain callable x -> u (which carries no limit)
 _DIVERGED = 1e6  # |x| beyond a kilometre means the run has blown up
 
 
@@ -201,20 +203,48 @@ def _resample(motion: GroundMotion, h: float, t_end: float | None):
     return t, np.ascontiguousarray(ag)
 
 
-def controller_law(controller, u_max: float):
-    """(law, gain, u_c) of a controller for the kernel, or None for a plain callable."""
+def controller_law(controller, u_max: float | None = None):
+    """(law, gain, u_c) of a controller for the kernel, or None for a plain callable.
+
+    ``u_c`` is the controller's own ``u_max`` when it has one; otherwise ``u_max`` (N).
+    """
     if controller is None:
         return LAWS["none"], None, 0.0
     law = getattr(controller, "law", None)
     gain = getattr(controller, "gain", None)
     if law in ("sat", "sign") and gain is not None:
-        return LAWS[law], np.ascontiguousarray(gain, dtype=float).reshape(-1), float(getattr(controller, "u_max", u_max))
+        own = getattr(controller, "u_max", None)
+        u_c = float(own if own is not None else (DEFAULT_U_MAX if u_max is None else u_max))
+        return LAWS[law], np.ascontiguousarray(gain, dtype=float).reshape(-1), u_c
     if callable(controller):
         return None
     raise TypeError(f"controller must be None, a controller with `law` and `gain`, or a callable x -> u; got {controller!r}")
 
 
-def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None, u_max: float = 700.0,
+def _force_limit(controller, u_max):
+    """The actuator limit (N) of a run: the law's own ``u_max``; ``u_max`` only where the law has none.
+
+    Raises ValueError when ``u_max`` is given and differs from the law's (naming both), or is
+    not a positive force.
+    """
+    if u_max is not None:
+        u_max = float(u_max)
+        if not np.isfinite(u_max) or u_max <= 0:
+            raise ValueError(f"u_max must be a positive force in N, got {u_max}")
+    own = getattr(controller, "u_max", None) if controller is not None else None
+    if own is None:
+        # no law (no force: the limit is idle), or a law without a limit of its own
+        return DEFAULT_U_MAX if u_max is None else u_max
+    own = float(own)
+    if u_max is not None and u_max != own:
+        name = getattr(controller, "name", None) or type(controller).__name__
+        raise ValueError(f"u_max={u_max:g} N conflicts with the controller's own u_max={own:g} N ({name!r}): "
+                         "the law's u_max sets both its amplitude and the limit; leave u_max out, or build the "
+                         "law for the force you mean")
+    return own
+
+
+def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None, u_max: float | None = None,
              h: float = 1e-3, x0=None, t_end: float | None = None, on_divergence: str = "warn") -> Response:
     """Simulate the building under ``motion`` with a force-limited controller.
 
@@ -230,8 +260,11 @@ def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None,
         Ground acceleration (m/s²), linearly interpolated between its samples.
     theta : scalar or array_like (K,), optional
         Actual parameter values; default nominal.
-    u_max : float
-        Actuator limit (N): the applied force is clipped to ±u_max.
+    u_max : float, optional
+        Actuator limit (N). It has one source: a controller with its own ``u_max`` (every
+        FeedbackLaw) is simulated at that limit, so leave this out (or pass the same value).
+        Only a controller without one — a plain callable x → u — is clipped to ±u_max, by
+        default ``DEFAULT_U_MAX`` = 700 N. An uncontrolled run (None) has no force, so no limit.
     h : float
         Sub-step (s); must divide the record's dt. Default 1 ms.
     x0 : array_like (n,), optional
@@ -245,14 +278,18 @@ def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None,
     Returns
     -------
     Response
+
+    Raises
+    ------
+    ValueError
+        For a ``u_max`` that differs from the controller's own (the message names both), and for
+        a non-positive ``u_max``, ``h`` or ``t_end``, a wrong-length ``theta`` or ``x0``.
     """
     if not isinstance(system, AffineSystem):
         raise TypeError(f"system must be an AffineSystem, got {type(system).__name__}")
     if not isinstance(motion, GroundMotion):
         raise TypeError(f"motion must be a GroundMotion, got {type(motion).__name__}")
-    u_max = float(u_max)
-    if not np.isfinite(u_max) or u_max <= 0:
-        raise ValueError(f"u_max must be a positive force in N, got {u_max}")
+    u_max = _force_limit(controller, u_max)
     h = float(h)
     if not np.isfinite(h) or h <= 0:
         raise ValueError(f"h must be a positive time step in seconds, got {h}")

@@ -63,8 +63,42 @@ def test_force_never_exceeds_u_max_even_when_the_controller_asks_for_more():
     r = rs.simulate(SYS, greedy, motion, u_max=300.0, t_end=5.0)
     assert np.max(np.abs(r.u)) <= 300.0
     assert np.sum(np.abs(r.u) == 300.0) > 100
-    r2 = rs.simulate(SYS, rs.FeedbackLaw(np.full(6, 1e4), 700.0, "sign"), motion, u_max=200.0, t_end=5.0)
+    r2 = rs.simulate(SYS, rs.FeedbackLaw(np.full(6, 1e4), 200.0, "sign"), motion, t_end=5.0)
     assert np.max(np.abs(r2.u)) == pytest.approx(200.0)
+
+
+def _saturating_law(u_max):
+    """A velocity feedback whose linear part asks for far more than u_max (1e7 N per m/s of floor 1)."""
+    return rs.FeedbackLaw(np.array([0, 0, 0, 1e7, 0, 0]) / u_max, u_max, "sat", f"greedy {u_max:g} N")
+
+
+def test_a_law_is_simulated_at_its_own_u_max_not_at_700_n():
+    motion = rs.el_centro()
+    r = rs.simulate(SYS, _saturating_law(1000.0), motion, t_end=5.0)
+    assert r.peak_force == 1000.0                       # saturated: the clip is the law's, exactly
+    assert np.sum(np.abs(r.u) == 1000.0) > 100
+    same = rs.simulate(SYS, _saturating_law(1000.0), motion, u_max=1000.0, t_end=5.0)   # the same value: allowed
+    np.testing.assert_array_equal(same.u, r.u)
+    # the force is the law's own u = −u_max·sat(g·x), evaluated on the simulated states
+    np.testing.assert_array_equal(r.u, _saturating_law(1000.0).force(r.x))
+
+
+@pytest.mark.parametrize("given", [700.0, 1500.0])
+def test_a_u_max_that_conflicts_with_the_laws_is_refused_naming_both(given):
+    with pytest.raises(ValueError, match=rf"u_max={given:g} N.*u_max=1000 N"):
+        rs.simulate(SYS, _saturating_law(1000.0), rs.el_centro(), u_max=given, t_end=1.0)
+
+
+def test_an_uncontrolled_run_has_no_force_and_no_limit_to_conflict_with():
+    motion = rs.el_centro()
+    free = rs.simulate(SYS, None, motion, t_end=5.0)
+    assert not np.any(free.u)
+    np.testing.assert_array_equal(rs.simulate(SYS, None, motion, u_max=123.0, t_end=5.0).x, free.x)
+
+
+def test_a_plain_callable_is_clipped_at_the_papers_700_n_by_default():
+    r = rs.simulate(SYS, lambda x: -1e7 * x[3], rs.el_centro(), t_end=5.0)
+    assert r.peak_force == 700.0
 
 
 def test_compiled_kernel_and_python_callable_agree():
