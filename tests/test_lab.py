@@ -15,6 +15,7 @@ import pytest
 
 pytest.importorskip("ipywidgets")
 
+import robsat_lib as rs  # noqa: E402
 from robsat_lib import lab as L  # noqa: E402
 from robsat_lib.building import three_story  # noqa: E402
 from robsat_lib.controllers import FeedbackLaw  # noqa: E402
@@ -257,3 +258,47 @@ def test_status_text_is_plain(lab):
     lab.theta[0].value = 0.9
     text = lab.status_text()
     assert "<" not in text and "CERTIFIED" in text and "θ outside the certified box" in text
+
+
+def test_the_lab_builds_one_slider_per_parameter_of_any_system():
+    two = rs.shear_building([1000.0, 1000.0], [980e3, 980e3], [1407.0, 1407.0])   # K = 4, n = 4
+    lqr = FeedbackLaw(np.array([0, 0, 30.0, 0]) / 700, 700.0, "sat", "LQR")
+
+    def designer(system, theta_e, Ma, normalization, lmis="exact"):   # any n: P0 = diag(1e6·I, 1e3·I)
+        P0 = np.diag([1e6] * system.n_dof + [1e3] * system.n_dof)
+        return L.Design("certified", theta_e, tuple(Ma), normalization, 100.0, P0 @ system.B, "fake", 0.0, lmis)
+    lab = L.Lab(two, designer=designer, lqr=lambda record: lqr)
+    assert [s.description for s in lab.theta] == ["θ1 (k1)", "θ2 (k2)", "θ3 (c1)", "θ4 (c2)"]
+    assert len(lab.Ma()) == two.n and "data-status='certified'" in lab.status.value
+    lab.link_c.value = True
+    lab.theta[2].value = 0.3                     # the damping sliders move together, the stiffness ones not
+    assert [s.value for s in lab.theta] == [0.0, 0.0, 0.3, 0.3]
+    lab.set(theta=0.2)
+    assert lab.setting()["theta"] == (0.2,) * 4 and lab.shown["runs"][0][1].peak_drift_cm.shape == (2,)
+
+
+def test_the_model_runs_without_widgets_and_refuses_a_theta_of_the_wrong_length(fake):
+    model = L.LabModel(designer=fake, lqr=fixed_lqr)
+    state = model.evaluate(L.Settings((0.0,) * 6))
+    assert state.kind == "solve" and state.design.usable and [n for n, _ in state.runs][-1] == "robust saturation"
+    assert model.evaluate(L.Settings((0.1,) * 6)).kind == "cache" and len(fake.calls) == 1
+    with pytest.raises(ValueError, match="theta must have 6 values"):
+        model.evaluate(L.Settings((0.0,) * 4))
+    with pytest.raises(ValueError, match="record"):
+        L.Settings(record="kobe")
+
+
+def test_the_proposed_law_runs_at_the_labs_force_limit():
+    def greedy(system, theta_e, Ma, normalization, lmis="exact"):   # a large δ: the law saturates
+        P0 = np.diag([2e6, 1e6, 1e6, 1e3, 1e3, 1e3])
+        return L.Design("certified", theta_e, tuple(Ma), normalization, 1e5, P0 @ system.B, "fake", 0.0, lmis)
+    lab = L.Lab(designer=greedy, lqr=fixed_lqr, u_max=1000.0)
+    prop = dict(lab.shown["runs"])["robust saturation"]
+    assert prop.peak_force == pytest.approx(1000.0)      # saturated (Fig. 5): the law's own limit, not 700 N
+    assert "u_max = 1000 N" in lab.table.value
+
+
+def test_the_twin_script_is_package_data():
+    from importlib import resources
+    js = resources.files("robsat_lib.lab").joinpath("twin.js").read_text(encoding="utf-8")
+    assert "plotly_sliderchange" in js and "%(data)s" in js

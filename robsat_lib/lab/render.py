@@ -1,0 +1,182 @@
+"""The lab's rendering: hand-written SVG panels, the peak table and the status line, as HTML strings.
+
+Pure functions of a :class:`~robsat_lib.lab.model.LabState` (or of plain arrays): no plotting
+library and no widgets, a few milliseconds per redraw, and the strings render in JupyterLab,
+Voilà, nbval and the saved widget state of the static book alike.
+
+See docs/design.md for the pipeline and the numerics.
+"""
+from __future__ import annotations
+
+import html
+import re
+
+import numpy as np
+
+from .designs import LMI_LABELS, NORMALIZATION_LABELS, RECORD_LABELS, STATUS_COLORS
+from .model import FREE_DECAY, LabState
+
+__all__ = ["svg_panels", "peak_table_html", "figure_svg", "table_html", "status_html", "plain_text"]
+
+_COLORS = {"no control": "#8a8a8a", "LQR": "#1f77b4", "robust saturation": "#d62728"}
+_DASH = {"no control": "2,3", "LQR": "7,4", "robust saturation": ""}
+
+
+def _nice_ticks(lo, hi, n=5):
+    if not np.isfinite(lo) or not np.isfinite(hi) or hi <= lo:
+        lo, hi = (lo - 1, lo + 1) if np.isfinite(lo) else (-1, 1)
+    raw = (hi - lo) / n
+    mag = 10 ** np.floor(np.log10(raw))
+    step = mag * min((m for m in (1, 2, 2.5, 5, 10) if m * mag >= raw), default=10)
+    return np.arange(np.ceil(lo / step) * step, hi + 0.5 * step, step), step
+
+
+def _fmt(v):
+    if abs(v) < 1e-9:
+        return "0"
+    return f"{v:.0f}" if abs(v) >= 100 else f"{v:.3g}"
+
+
+def svg_panels(t, panels, width=760, panel_h=170, stale_note="") -> str:
+    """Stacked time-history panels as one SVG string.
+
+    Parameters
+    ----------
+    t : ndarray (M,) time (s)
+    panels : list of (title, ylabel, [(name, y (M,)), ...])
+        Series names pick the colour and dash of :data:`_COLORS`.
+    stale_note : str
+        When non-empty, the panels are greyed and the note is written across them.
+    """
+    left, right, top, gap, bottom = 62, 12, 30, 34, 36
+    H = top + len(panels) * panel_h + (len(panels) - 1) * gap + bottom
+    pw = width - left - right
+    tmin, tmax = float(t[0]), float(t[-1])
+    xs = left + (np.asarray(t) - tmin) / (tmax - tmin) * pw
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{H}" viewBox="0 0 {width} {H}" '
+           f'style="font-family:sans-serif;font-size:11px;background:white">']
+    # legend, right-aligned above the first panel (its title is on the left)
+    x0 = left + pw - sum(40 + 7 * len(name) for name in _COLORS) + 14
+    for name in _COLORS:
+        out.append(f'<line x1="{x0}" y1="14" x2="{x0 + 26}" y2="14" stroke="{_COLORS[name]}" stroke-width="2" '
+                   f'stroke-dasharray="{_DASH[name]}"/><text x="{x0 + 31}" y="18">{name}</text>')
+        x0 += 40 + 7 * len(name)
+    for k, (title, ylabel, series) in enumerate(panels):
+        y0 = top + k * (panel_h + gap)
+        ys_all = np.concatenate([np.asarray(y, float) for _, y in series]) if series else np.zeros(1)
+        ys_all = ys_all[np.isfinite(ys_all)]
+        m = float(np.max(np.abs(ys_all))) if ys_all.size else 1.0
+        m = m * 1.08 if m > 0 else 1.0
+        ticks, _ = _nice_ticks(-m, m, 4)
+        lo, hi = min(-m, ticks[0]), max(m, ticks[-1])
+
+        def ypix(v):
+            return y0 + (hi - np.asarray(v, float)) / (hi - lo) * panel_h
+        out.append(f'<rect x="{left}" y="{y0}" width="{pw}" height="{panel_h}" fill="none" stroke="#444"/>')
+        for tv in ticks:
+            yp = float(ypix(tv))
+            out.append(f'<line x1="{left - 4}" y1="{yp:.1f}" x2="{left + pw}" y2="{yp:.1f}" stroke="#e5e5e5"/>'
+                       f'<text x="{left - 6}" y="{yp + 4:.1f}" text-anchor="end">{_fmt(tv)}</text>')
+        out.append(f'<text x="{left + 4}" y="{y0 - 5}" font-weight="bold">{html.escape(title)}</text>')
+        out.append(f'<text transform="translate(14,{y0 + panel_h / 2:.0f}) rotate(-90)" text-anchor="middle">'
+                   f'{html.escape(ylabel)}</text>')
+        for name, y in series:
+            y = np.asarray(y, float)
+            ok = np.isfinite(y)
+            pts = np.column_stack([xs[:y.size][ok[:xs.size]], ypix(np.clip(y[ok], lo, hi))])
+            path = "M" + (("L%.1f,%.1f" * len(pts)) % tuple(pts.ravel().tolist()))[1:] if len(pts) else ""
+            out.append(f'<path d="{path}" fill="none" stroke="{_COLORS.get(name, "#000")}" stroke-width="1.1" '
+                       f'stroke-dasharray="{_DASH.get(name, "")}" data-series="{html.escape(name)}"/>')
+    ticks, _ = _nice_ticks(tmin, tmax, 8)
+    yb = top + len(panels) * panel_h + (len(panels) - 1) * gap
+    for tv in ticks:
+        xp = left + (tv - tmin) / (tmax - tmin) * pw
+        out.append(f'<text x="{xp:.1f}" y="{yb + 14}" text-anchor="middle">{_fmt(tv)}</text>')
+    out.append(f'<text x="{left + pw / 2}" y="{yb + 30}" text-anchor="middle">time (s)</text>')
+    if stale_note:
+        out.append(f'<rect x="0" y="0" width="{width}" height="{H}" fill="white" fill-opacity="0.55"/>'
+                   f'<text x="{width / 2}" y="{H / 2}" text-anchor="middle" font-size="16" fill="#b42318" '
+                   f'font-weight="bold">{html.escape(stale_note)}</text>')
+    out.append("</svg>")
+    return "".join(out)
+
+
+def peak_table_html(rows, caption="") -> str:
+    """Peak drifts (cm), absolute accelerations (m/s²) and force (N) per controller, as an HTML table."""
+    head = ("<tr><th rowspan=2>controller</th><th colspan=3>peak drift d<sub>i</sub> (cm)</th>"
+            "<th colspan=3>peak abs. acc. (m/s²)</th><th rowspan=2>peak force (N)</th></tr>"
+            "<tr>" + "".join(f"<th>{i}</th>" for i in (1, 2, 3)) * 2 + "</tr>")
+    body = []
+    for name, run in rows:
+        cells = "".join(f"<td>{v:.3f}</td>" for v in run.peak_drift_cm)
+        cells += "".join(f"<td>{v:.2f}</td>" for v in run.peak_acc)
+        flag = " (diverged)" if run.diverged else ""
+        body.append(f"<tr><td style='text-align:left'>{html.escape(name)}{flag}</td>{cells}"
+                    f"<td>{run.peak_force:.0f}</td></tr>")
+    cap = f"<caption style='caption-side:bottom;text-align:left'>{caption}</caption>" if caption else ""
+    return ("<table class='robsat-peaks' style='border-collapse:collapse;text-align:right' border=1 cellpadding=3>"
+            f"{cap}{head}{''.join(body)}</table>")
+
+
+def figure_svg(state: LabState) -> str:
+    """The three panels of Figs. 2-3 (drift of story 1, absolute acceleration of floor 3, force)."""
+    runs = state.runs
+    panels = [("drift of story 1", "d₁ (cm)", [(n, r.drift1) for n, r in runs]),
+              ("absolute acceleration of floor 3", "ẍ_a3 (m/s²)", [(n, r.acc3) for n, r in runs]),
+              ("control force", "u (N)", [(n, r.force) for n, r in runs if n != "no control"])]
+    return svg_panels(runs[0][1].t, panels, stale_note=state.stale)
+
+
+def table_html(state: LabState, pga_g: float, u_max: float) -> str:
+    """The peak table of what is shown, with a caption naming θ, the record, u_max and δ."""
+    s, design = state.shown, state.shown_design
+    th = ", ".join(f"{v:g}" for v in s.theta)
+    cap = f"θ = ({th}); {RECORD_LABELS[s.record]} scaled to {pga_g:g} g; u_max = {u_max:g} N"
+    if design.usable:
+        cap += f"; δ = {s.delta_fraction:g}·δ_max = {s.delta_fraction * design.delta_max:.4g}"
+    if state.stale:
+        cap = f"<b style='color:#b42318'>[{html.escape(state.stale)}]</b> " + cap
+    return peak_table_html(state.runs, cap)
+
+
+def solving_html(theta_e, normalization, lmis) -> str:
+    """The status line while Theorem 1 is being solved."""
+    return (f"<span style='color:#666'>solving {LMI_LABELS[lmis]} on |θ_i| ≤ {theta_e:g} "
+            f"({NORMALIZATION_LABELS[normalization]})…</span>")
+
+
+def status_html(state: LabState, Ma) -> str:
+    """The status line: verdict, design, δ_max and gain; a warning when θ leaves the certified box."""
+    s, design, prop = state.settings, state.design, state.proposed
+    col = STATUS_COLORS.get(design.status, "#000")
+    head = (f"<span class='robsat-status' data-status='{design.status}' style='color:{col};font-weight:bold'>"
+            f"{design.status.upper()}</span> — {LMI_LABELS[s.lmis]} on |θ_i| ≤ {s.theta_e:g}, "
+            f"M_a = diag({', '.join(f'{m:.3g}' for m in Ma)}), {NORMALIZATION_LABELS[s.normalization]}")
+    if design.usable:
+        g = s.delta_fraction * design.delta_max * np.asarray(design.switching)
+        head += (f"; δ_max = {design.delta_max:.4g}, gain ‖δ·BᵀP0‖ = {np.linalg.norm(g):.4g} N/(unit state)"
+                 f" <span style='color:#666'>(solve {design.solve_time:.2f} s)</span>")
+    else:
+        head += f". <b>{html.escape(design.message or 'no controller')}</b>"
+        head += " The plots keep the last valid result." if state.kept_last_valid else ""
+    lines = [head]
+    worst = max(abs(v) for v in s.theta)
+    if worst > s.theta_e + 1e-12:
+        msg = (f"<span class='robsat-outside' style='color:#b54708;font-weight:bold'>θ outside the certified box"
+               f"</span> (max|θ_i| = {worst:g} > θ_e = {s.theta_e:g}): Theorem 1 guarantees nothing here.")
+        if prop is not None:
+            if prop.diverged:
+                msg += " The simulation <b>diverged</b>."
+            else:
+                nc = state.no_control
+                msg += (f" The simulation shows: no divergence (the force is bounded and the open-loop building "
+                        f"is stable); peak drift d₁ = {prop.peak_drift_cm[0]:.3f} cm (no control "
+                        f"{nc.peak_drift_cm[0]:.3f} cm); in the last second of {FREE_DECAY:g} s of free decay the "
+                        f"motion is {100 * prop.decay:.1f} % of its peak (no control {100 * nc.decay:.1f} %).")
+        lines.append(msg)
+    return "<br>".join(lines)
+
+
+def plain_text(markup: str) -> str:
+    """An HTML status line as plain text (tags dropped, ``<br>`` as newlines)."""
+    return html.unescape(re.sub(r"<[^>]+>", "", markup.replace("<br>", "\n")))
