@@ -8,16 +8,23 @@ dampings c_j(1 + θ_{n+j}) in multiplicative form, so that
     ẋ = A(θ) x + B u + E ẍ_g           (28)
 
 with the state x = [x_1 … x_n, ẋ_1 … ẋ_n] of floor displacements relative to the
-ground (m, m/s). All quantities are SI: kg, N/m, N·s/m, N.
+ground (m, m/s). All quantities are SI: kg, N/m, N·s/m, N. Also here: the affine Lyapunov
+matrix P(θ) = P0 + Σ θ_i P_i of (6) (:func:`affine_P`), a slice of the parameter space
+(:meth:`AffineSystem.restrict`), and the energy certificate of a shear building
+(:func:`energy_lyapunov`).
+
+See docs/design.md for the pipeline and the numerics.
 """
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["AffineSystem", "shear_building", "three_story", "check_box"]
+__all__ = ["AffineSystem", "shear_building", "three_story", "paper_building", "check_box", "affine_P",
+           "energy_lyapunov"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,9 +140,46 @@ class AffineSystem:
                 T[j, j - 1] = -1.0
         return T
 
+    def restrict(self, params) -> "AffineSystem":
+        """The slice with only θ_i, i in ``params`` (0-based), uncertain; the others fixed at 0.
+
+        Returns an AffineSystem with K = len(params) and the same A0, B, E (e.g. (0, 3) on the
+        three-story building: θ1 stiffness and θ4 damping of story 1). Raises ValueError unless
+        ``params`` are distinct indices in 0..K-1.
+        """
+        idx = [int(i) for i in params]
+        if not idx or len(set(idx)) != len(idx) or min(idx) < 0 or max(idx) >= self.K:
+            raise ValueError(f"params must be distinct indices in 0..{self.K - 1}, got {params!r}")
+        return AffineSystem(self.A0, self.A_i[idx], self.B, self.E,
+                            parameter_names=tuple(self.parameter_names[i] for i in idx),
+                            n_dof=self.n_dof, masses=self.masses)
+
     def __repr__(self):
         return (f"AffineSystem(n={self.n}, K={self.K}, parameters={list(self.parameter_names)}, "
                 f"stable at nominal={self.is_hurwitz()})")
+
+
+def affine_P(P, theta) -> np.ndarray:
+    """P(θ) = P0 + Σ θ_i P_i (eq. (6)) for one θ or many.
+
+    Parameters
+    ----------
+    P : array_like, shape (K+1, n, n)
+        P0 … PK.
+    theta : float or array_like, shape (K,) or (V, K)
+        A scalar means θ_i = theta for every i.
+
+    Returns
+    -------
+    ndarray, shape (n, n), or (V, n, n) for a stack of θ.
+    """
+    P = np.asarray(P, dtype=float)
+    th = np.asarray(theta, dtype=float)
+    if th.ndim == 0:
+        th = np.full(P.shape[0] - 1, float(th))
+    if th.shape[-1] != P.shape[0] - 1:
+        raise ValueError(f"theta must have {P.shape[0] - 1} entries per point, got shape {th.shape}")
+    return P[0] + np.tensordot(th, P[1:], axes=1)
 
 
 def check_box(lower, upper, K: int):
@@ -281,6 +325,45 @@ def perturbed_three_story(relative: float = 1e-10, seed: int = 0) -> AffineSyste
 
 
 __all__.append("perturbed_three_story")
+
+
+@functools.lru_cache(maxsize=1)
+def paper_building() -> AffineSystem:
+    """The one shared :func:`three_story` building of Section 5.
+
+    The LMI engine compiles its problem once per system object, so every caller that means the
+    paper's building should take this instance rather than build a new one.
+    """
+    return three_story()
+
+
+def energy_lyapunov(system: AffineSystem, eps: float = 1e-3) -> np.ndarray:
+    """P0 … PK of V(x, θ) = xᵀP(θ)x = q̇ᵀMq̇ + qᵀK(θ)q + 2ε qᵀMq̇ for a shear building (q: floor displacements).
+
+    The mechanical energy (doubled) plus a small cross term. P(θ) is affine in θ (only the stiffness
+    parameters enter, P_i = diag(K_i, 0)), and for 0 < ε small enough it is an affine quadratic
+    Lyapunov function on any box inside θ > −1: A(θ)ᵀP(θ) + P(θ)A(θ) = −[[2εK, εC], [εC, 2(C − εM)]]
+    is then negative definite, and A_iᵀP_i + P_iA_i = 0, so (15) holds with equality.
+
+    Returns
+    -------
+    ndarray, shape (K+1, n, n), physical coordinates.
+
+    Raises
+    ------
+    ValueError
+        For a system without masses (not a building model) or ε ≤ 0.
+    """
+    if system.masses is None:
+        raise ValueError("energy_lyapunov needs a building model (AffineSystem with masses)")
+    if not eps > 0:
+        raise ValueError(f"eps must be positive, got {eps}")
+    nd = system.n_dof
+    M = np.diag(system.masses)
+    Z = np.zeros((nd, nd))
+    P0 = np.block([[-M @ system.A0[nd:, :nd], eps * M], [eps * M, M]])
+    Pi = [np.block([[-M @ Ai[nd:, :nd], Z], [Z, Z]]) for Ai in system.A_i]
+    return np.array([P0] + Pi)
 
 
 def modal_frequencies_hz(system: AffineSystem, theta=None) -> np.ndarray:

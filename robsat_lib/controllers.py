@@ -35,6 +35,8 @@ example, so the rules below are ours and are stated in each docstring:
 References: Wu & Soong (1996) for the suboptimal and modified bang–bang laws;
 Yang, Wu, Agrawal et al. (1995–96) for sliding-mode control of seismically excited
 buildings; Utkin & Young (1978) for the LQR design of a sliding surface.
+
+See docs/design.md for the pipeline and the numerics.
 """
 from __future__ import annotations
 
@@ -42,6 +44,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import null_space, solve_continuous_are, solve_continuous_lyapunov
+
+from .paper import U_MAX
 
 __all__ = ["FeedbackLaw", "ControllerDesign", "energy_weight", "LQR", "BangBang", "MBBC", "SSMC",
            "sliding_surface", "comparison_controllers"]
@@ -63,7 +67,7 @@ class FeedbackLaw:
     """
 
     gain: np.ndarray
-    u_max: float = 700.0
+    u_max: float = U_MAX
     law: str = "sat"
     name: str = "feedback"
 
@@ -290,7 +294,7 @@ def _tune_r(system, A, Q, u_max, motion, theta, h, rtol=1e-3):
 
 # ----------------------------------------------------------------------------- controllers
 
-def LQR(system, u_max: float = 700.0, Q=None, r: float | None = None, motion=None, theta=None,
+def LQR(system, u_max: float = U_MAX, Q=None, r: float | None = None, motion=None, theta=None,
         h: float = 1e-3) -> ControllerDesign:
     """The linear quadratic regulator, tuned so that its peak force under the design record is u_max.
 
@@ -346,7 +350,7 @@ def LQR(system, u_max: float = 700.0, Q=None, r: float | None = None, motion=Non
                             rule=rule)
 
 
-def BangBang(system, u_max: float = 700.0, Q=None, theta=None) -> ControllerDesign:
+def BangBang(system, u_max: float = U_MAX, Q=None, theta=None) -> ControllerDesign:
     """The suboptimal bang–bang law u = −u_max·sgn(BᵀP x) of Wu & Soong (1996).
 
     P solves the Lyapunov equation A(θ)ᵀP + PA(θ) = −Q, so V = xᵀPx decreases along the
@@ -389,7 +393,7 @@ def BangBang(system, u_max: float = 700.0, Q=None, theta=None) -> ControllerDesi
                             boundary_layer=0.0, rule="P from A'P + PA = -Q; sign law, no tuning")
 
 
-def MBBC(system, u_max: float = 700.0, Q=None, r: float | None = None, boundary_fraction: float = 0.1,
+def MBBC(system, u_max: float = U_MAX, Q=None, r: float | None = None, boundary_fraction: float = 0.1,
          boundary_layer: float | None = None, motion=None, theta=None, h: float = 1e-3) -> ControllerDesign:
     """The modified bang–bang controller u = −u_max·sat(BᵀP x / ε) of Wu & Soong (1996).
 
@@ -468,7 +472,7 @@ def sliding_surface(system, Q=None, theta=None):
     return S, P1, np.linalg.eigvals(A11 - A12 @ K1)
 
 
-def SSMC(system, u_max: float = 700.0, Q=None, boundary_fraction: float = 0.1,
+def SSMC(system, u_max: float = U_MAX, Q=None, boundary_fraction: float = 0.1,
          boundary_layer: float | None = None, motion=None, theta=None, h: float = 1e-3) -> ControllerDesign:
     """Saturated sliding-mode control u = −u_max·sat(S x / ε) (after Yang, Wu, Agrawal et al. 1995–96).
 
@@ -508,7 +512,7 @@ def SSMC(system, u_max: float = 700.0, Q=None, boundary_fraction: float = 0.1,
                             design_record=motion.name, rule=f"surface by LQR on the regular form; {eps_rule}")
 
 
-def comparison_controllers(system, u_max: float = 700.0, motion=None, theta=None,
+def comparison_controllers(system, u_max: float = U_MAX, motion=None, theta=None,
                            h: float = 1e-3) -> dict:
     """The comparison controllers of Table 3 with the default rules, tuning the LQR once.
 

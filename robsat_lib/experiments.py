@@ -1,76 +1,42 @@
-"""Each table and figure of the paper as a function, with the paper's published values beside.
+"""Each table and figure of the paper as a cached function: orchestration only.
 
-The published numbers below are quoted from Lim, Park & Moon (Tables 1-4) so that
-the book can show *paper*, *ours* and the difference; nothing here is used as an
-expected output of our own computations.
+The mathematics lives where it belongs (:mod:`robsat_lib.building`, :mod:`robsat_lib.stability`,
+:mod:`robsat_lib.synthesis`, :mod:`robsat_lib.simulate`); the paper's published values and
+settings in :mod:`robsat_lib.paper`; the disk cache in :mod:`robsat_lib.cache`. What stays here
+runs them on the building of Section 5 for each chapter, caches the results, and formats the
+numbers the book prints (:func:`headline_numbers`).
 
-Results are cached on disk (``.cache/experiments`` under the project root, or
-``$ROBSAT_CACHE``), keyed by the function, its arguments and a hash of the
-library's source, so chapters do not recompute each other's work and a code change
-invalidates stale results.
+See docs/design.md for the pipeline and the numerics.
 """
 from __future__ import annotations
 
 import contextlib
 import functools
-import hashlib
-import os
-import pickle
 import tempfile
-from pathlib import Path
 
 import numpy as np
 
-from .building import three_story
+from . import cache
+from .building import affine_P, paper_building
+from .building import energy_lyapunov as _energy_lyapunov
+from .cache import cached, clear_cache
 from .ground import el_centro
 from .simulate import simulate
+from .paper import FIG3_THETA, MA_DIAG, PAPER, PGA_G, THETA_E, U_MAX
 from .stability import SEARCH_MARGIN
+from .synthesis import LMI_VARIANTS, PAPER_LMIS, S_matrix
 from .stability import rank_one_factors  # noqa: F401  (chapter 3 calls ex.rank_one_factors)
 
 __all__ = ["PAPER", "cached", "clear_cache", "compare", "uncontrolled_peaks"]
-
-# --- the paper's published values (cited, not computed) -----------------------------------
-PAPER = {
-    # Table 1: bounds on θ_i (all equal) certified for M_a = μ_a I; μ_a = 0 is the gain-scheduled law
-    "table1": {"mu_a": [0, 10, 50, 100, 500], "lower": [-0.99] * 5, "upper": [175, 169, 161, 158, 125]},
-    # Table 2: δ_max for |θ_i| ≤ 0.4 and M_a = μ_a I
-    "table2": {"mu_a": [0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4],
-               "delta_max": [0, 0.9, 1.1, 2.1, 4.2, 21.6, 88.3, 104.5]},
-    # the design used in Section 5
-    "design": {"Ma": [5e5, 5e5, 5e5, 5e2, 5e2, 5e2], "theta_e": 0.4, "delta_max": 519.0},
-    # Table 3: nominal peaks; drift d_i (cm), absolute acceleration (m/s²), stories 1-3
-    "table3": {
-        "No control": {"drift_cm": [1.34, 1.02, 0.60], "acc": [3.13, 4.75, 5.84]},
-        "LQR": {"drift_cm": [0.88, 0.66, 0.35], "acc": [2.25, 3.24, 3.41]},
-        "MBBC": {"drift_cm": [0.51, 0.47, 0.32], "acc": [1.64, 2.27, 3.20]},
-        "SSMC": {"drift_cm": [0.52, 0.49, 0.33], "acc": [1.62, 2.27, 3.27]},
-        "Proposed": {"drift_cm": [0.53, 0.48, 0.32], "acc": [1.60, 2.20, 3.17]},
-    },
-    # Table 4: peaks at θ_i = +0.4 and θ_i = -0.4 (all six parameters)
-    "table4": {
-        0.4: {"No control": {"drift_cm": [0.70, 0.57, 0.34], "acc": [2.11, 3.39, 4.64]},
-              "SSMC": {"drift_cm": [0.31, 0.28, 0.20], "acc": [1.86, 1.91, 2.69]},
-              "Proposed": {"drift_cm": [0.31, 0.28, 0.19], "acc": [1.82, 1.94, 2.64]}},
-        -0.4: {"No control": {"drift_cm": [1.64, 1.34, 0.79], "acc": [2.82, 3.45, 4.63]},
-               "SSMC": {"drift_cm": [1.05, 0.97, 0.61], "acc": [1.91, 2.37, 3.60]},
-               "Proposed": {"drift_cm": [1.06, 0.97, 0.61], "acc": [2.01, 2.47, 3.59]}},
-    },
-}
-
 
 # --- the building every experiment uses, and "another machine" -----------------------------
 _MACHINE: dict = {}          # set only inside another_machine(): a perturbed building, its own cache
 
 
-@functools.lru_cache(maxsize=1)
-def _nominal_building():
-    """One shared building: the LMI engine compiles its problem once per system object."""
-    return three_story()
-
-
 def _building():
-    """The building of Section 5 (perturbed inside :func:`another_machine`)."""
-    return _MACHINE.get("building") or _nominal_building()
+    """The building of Section 5 (:func:`robsat_lib.building.paper_building`; perturbed inside
+    :func:`another_machine`)."""
+    return _MACHINE.get("building") or paper_building()
 
 
 @contextlib.contextmanager
@@ -87,60 +53,13 @@ def another_machine(relative: float = 1e-10, seed: int = 0, **clarabel_settings)
     from .stability import solver_settings
     if _MACHINE:
         raise RuntimeError("another_machine() blocks cannot be nested")
-    with tempfile.TemporaryDirectory(prefix="robsat-machine-") as tmp, solver_settings(**clarabel_settings):
-        _MACHINE.update(building=perturbed_three_story(relative, seed) if relative else None, cache=Path(tmp))
+    with (tempfile.TemporaryDirectory(prefix="robsat-machine-") as tmp, solver_settings(**clarabel_settings),
+          cache.redirected(tmp)):
+        _MACHINE.update(building=perturbed_three_story(relative, seed) if relative else None)
         try:
             yield
         finally:
             _MACHINE.clear()
-
-
-# --- disk cache ----------------------------------------------------------------------------
-def _cache_dir() -> Path:
-    if "cache" in _MACHINE:
-        return _MACHINE["cache"]
-    env = os.environ.get("ROBSAT_CACHE")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parent.parent / ".cache" / "experiments"
-
-
-@functools.lru_cache(maxsize=1)
-def _source_hash() -> str:
-    h = hashlib.sha256()
-    for p in sorted(Path(__file__).resolve().parent.glob("*.py")):
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def cached(func):
-    """Cache a pure function's result on disk, keyed by its arguments and the library source."""
-    @functools.wraps(func)
-    def wrapper(*args, **kwargs):
-        key = hashlib.sha256(pickle.dumps((func.__name__, args, sorted(kwargs.items()), _source_hash()))).hexdigest()[:24]
-        path = _cache_dir() / f"{func.__name__}-{key}.pkl"
-        if path.exists():
-            try:
-                return pickle.loads(path.read_bytes())
-            except Exception:  # a truncated or stale file is recomputed, never trusted
-                path.unlink(missing_ok=True)
-        result = func(*args, **kwargs)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_bytes(pickle.dumps(result))
-        os.replace(tmp, path)  # atomic: parallel notebooks never read half a file
-        return result
-    wrapper.uncached = func
-    return wrapper
-
-
-def clear_cache() -> int:
-    """Delete every cached result; returns how many files were removed."""
-    d = _cache_dir()
-    files = list(d.glob("*.pkl")) if d.exists() else []
-    for f in files:
-        f.unlink()
-    return len(files)
 
 
 # --- tables ----------------------------------------------------------------------------------
@@ -161,7 +80,7 @@ def compare(ours, paper, label: str = "", digits: int = 2):
 
 
 @cached
-def uncontrolled_peaks(record: str = "chopra", theta: float | tuple = 0.0, pga_g: float = 0.112):
+def uncontrolled_peaks(record: str = "chopra", theta: float | tuple = 0.0, pga_g: float = PGA_G):
     """Peak drifts (cm) and absolute accelerations (m/s²) of the building without control.
 
     Returns a dict with ``drift_cm`` (3,), ``acc`` (3,) and the record's name.
@@ -198,77 +117,70 @@ def aqs_lyapunov(lower: float = -0.4, upper: float = 0.4, relax=True, Ma=None,
     return _cert_dict(cert)
 
 
-def theorem1_S(P, B, omega) -> np.ndarray:
-    """S(ω) = 2P0BBᵀP0 + Σ ω_i (P0BBᵀP_i + P_iBBᵀP0), the matrix multiplying δ in (18) and (20)."""
-    P = np.asarray(P, dtype=float)
-    b0 = P[0] @ B
-    c = np.tensordot(np.asarray(omega, dtype=float), P[1:], axes=1) @ B
-    return 2 * np.outer(b0, b0) + np.outer(b0, c) + np.outer(c, b0)
-
-
-def delta_max_exact(P, Ma, B, vertices) -> float:
-    """The largest δ with M_a + δ S(ω) ≻ 0 at every vertex ω (eq. (20)), by a generalized eigenvalue.
-
-    With M_a = LLᵀ ≻ 0, M_a + δS ≻ 0 ⟺ I + δ L⁻¹SL⁻ᵀ ≻ 0 ⟺ δ < −1/λ_min(L⁻¹SL⁻ᵀ) when
-    λ_min < 0 (no limit otherwise). δ_max is the smallest such bound over the vertices
-    (inf if S(ω) ⪰ 0 at all of them). M_a = 0 gives 0 as soon as one S(ω) is indefinite.
-    """
-    Ma = np.asarray(Ma, dtype=float)
-    tol = 1e-12  # eigenvalues above −tol·(largest |eigenvalue|) count as ≥ 0 (rounding of a PSD S)
-    if not np.any(Ma):
-        for w in vertices:
-            ev = np.linalg.eigvalsh(theorem1_S(P, B, w))
-            if ev[0] < -tol * np.abs(ev).max():
-                return 0.0
-        return float("inf")
-    Linv = np.linalg.inv(np.linalg.cholesky(Ma))
-    dmax = float("inf")
-    for w in vertices:
-        ev = np.linalg.eigvalsh(Linv @ theorem1_S(P, B, w) @ Linv.T)
-        if ev[0] < -tol * np.abs(ev).max():
-            dmax = min(dmax, -1.0 / ev[0])
-    return dmax
-
-
-def delta_max_sweep(P, Ma, B, vertices, deltas) -> float:
-    """Remark 1: the largest δ of the grid ``deltas`` for which (20) holds at every vertex (0 if none)."""
-    Ma = np.asarray(Ma, dtype=float)
-    Ss = [theorem1_S(P, B, w) for w in vertices]
-    ok = [d for d in np.sort(np.asarray(deltas, dtype=float))
-          if all(np.linalg.eigvalsh(Ma + d * S)[0] > 0 for S in Ss)]
-    return float(ok[-1]) if ok else 0.0
-
-
 @cached
-def theorem1_design(theta_e: float = 0.4, Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), relax="scalar",
-                    margin_tol: float | None = None) -> dict:
-    """Theorem 1 on |θ_i| ≤ θ_e: P from (13), (25)-(27) with M_a (min-trace normalisation), δ_max of (20).
+def design(theta_e: float = THETA_E, Ma=MA_DIAG, lmis: str = PAPER_LMIS, normalization: str = "min_trace",
+           margin_tol: float | None = None) -> dict:
+    """Theorem 1 on |θ_i| ≤ θ_e for the building of Section 5, as picklable essentials.
 
-    ``Ma``: scalar μ_a (M_a = μ_a I), a length-n diagonal, or 0 (plain AQS, the gain-scheduled case).
-    Returns ``status``, ``P`` (K+1, n, n), ``Ma`` (n, n), ``delta_max`` (exact), ``gain``
-    = δ_max·BᵀP0 (N per unit of state: the slope of the saturation function of (16)),
-    ``message``.
+    One call of :func:`robsat_lib.synthesis.theorem1` (the only Theorem 1 path) with the LMI
+    variant ``lmis`` (:data:`robsat_lib.synthesis.LMI_VARIANTS`; default the paper's,
+    :data:`robsat_lib.synthesis.PAPER_LMIS`) and its exact δ_max of (20). The defaults are *the
+    paper's design* (:func:`paper_design`).
+
+    Parameters
+    ----------
+    theta_e : float
+    Ma : float or tuple
+        Scalar μ_a (M_a = μ_a I; 0 gives plain AQS, the gain-scheduled case, with δ_max = 0) or
+        the length-n diagonal.
+    lmis : {"exact", "scalar", "relaxed"}
+    normalization : str
+    margin_tol : float or None
+        Overrides the smallest check margin accepted as a proof (M_a = μ_a I is badly
+        conditioned in the engine's scaled coordinates; its certified margins are ~1e-10).
+
+    Returns
+    -------
+    dict
+        ``status``, ``P`` (K+1, n, n), ``Ma`` (n, n), ``theta_e``, ``lmis``, ``delta_max``
+        (exact; NaN unless certified), ``slope`` = δ_max·BᵀP0 (N per unit of state: the slope of
+        the saturation function of (16)), ``controller`` (the law (16) with δ = δ_max and
+        u_max = U_MAX, a FeedbackLaw; None unless certified with a finite δ_max > 0), ``gain``
+        (its row g: u = −u_max·sat(g·x), 1/unit of state), ``margin``, ``message``, ``repr``.
     """
+    from .synthesis import theorem1
     system = _building()
-    n = system.n
-    if np.ndim(Ma) == 0:
-        M = float(Ma) * np.eye(n)
-    else:
-        M = np.diag(np.asarray(Ma, dtype=float))
-    cert = aqs_lyapunov(-theta_e, theta_e, relax=relax, Ma=None if not np.any(M) else tuple(np.diag(M)),
-                        margin_tol=margin_tol)
-    out = {"status": cert["status"], "P": cert["P"], "Ma": M, "theta_e": float(theta_e),
-           "message": cert["message"], "margin": cert["margin"], "delta_max": float("nan"), "gain": None}
-    if cert["status"] == "certified":
-        V = system.vertices(-theta_e, theta_e)
-        d = delta_max_exact(cert["P"], M, system.B, V)
-        out["delta_max"] = d
-        out["gain"] = d * (system.B @ cert["P"][0]) if np.isfinite(d) else None
+    M = float(Ma) * np.eye(system.n) if np.ndim(Ma) == 0 else np.diag(np.asarray(Ma, dtype=float))
+    kw = {} if margin_tol is None else {"margin_tol": float(margin_tol)}
+    te = float(theta_e)
+    out = {"Ma": M, "theta_e": te, "lmis": lmis, "delta_max": float("nan"), "slope": None, "controller": None,
+           "gain": None}
+    if not np.any(M):  # M_a = 0: the AQS P of the gain-scheduled law; no δ > 0 satisfies (20)
+        cert = aqs_lyapunov(-te, te, relax=LMI_VARIANTS[lmis], normalization=normalization, margin_tol=margin_tol)
+        out.update(status=cert["status"], P=cert["P"], margin=cert["margin"], message=cert["message"],
+                   repr=f"AQS ({cert['status']}, no M_a)")
+        if cert["status"] == "certified":
+            out.update(delta_max=0.0, slope=np.zeros(system.n))
+        return out
+    d = theorem1(system, -te, te, M, lmis=lmis, normalization=normalization, **kw)
+    out.update(status=d.status, P=None if d.P is None else np.asarray(d.P), margin=d.certificate.margin,
+               message=d.certificate.message, repr=repr(d), delta_max=float(d.delta_max))
+    if d.status == "certified" and np.isfinite(d.delta_max):
+        out["slope"] = d.gain()
+        if d.delta_max > 0:
+            law = d.controller(u_max=U_MAX)
+            out.update(controller=law, gain=np.asarray(law.gain))
     return out
 
 
+def paper_design() -> dict:
+    """*The paper's design*, Section 5's box and M_a with :data:`robsat_lib.synthesis.PAPER_LMIS`:
+    :func:`design` at its defaults (the cached form of :func:`robsat_lib.synthesis.paper_design`)."""
+    return design()
+
+
 @cached
-def table2_delta(mu_as=(0.0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.4, relax="scalar",
+def table2_delta(mu_as=(0.0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = THETA_E, lmis: str = PAPER_LMIS,
                  solve_at=(5e2, 5e4), margin_tol: float = 1e-12) -> dict:
     """Table 2: δ_max for M_a = μ_a I on |θ_i| ≤ θ_e, with our min-trace normalisation of P.
 
@@ -282,7 +194,7 @@ def table2_delta(mu_as=(0.0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float 
     out = {}
     base = {}
     for mu in (0.0,) + tuple(solve_at):
-        base[mu] = theorem1_design(theta_e, float(mu), relax, margin_tol)
+        base[mu] = design(theta_e, float(mu), lmis, margin_tol=margin_tol)
     ref = float(solve_at[0])
     for mu in map(float, mu_as):
         if mu in base:
@@ -290,21 +202,21 @@ def table2_delta(mu_as=(0.0, 5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float 
         else:  # homogeneity of (13), (19), (25)-(27): P(μ) = (μ/ref)·P(ref) for the min-trace P
             d, a = base[ref], mu / ref
         out[mu] = {"delta_max": d["delta_max"] / a, "status": d["status"], "solved": mu in base,
-                   "gain_norm": float(np.linalg.norm(d["gain"])) if d["gain"] is not None else 0.0,
+                   "gain_norm": float(np.linalg.norm(d["slope"])) if d["slope"] is not None else 0.0,
                    "P0_norm": a * float(np.linalg.norm(d["P"][0], 2)) if d["P"] is not None else float("nan")}
     return out
 
 
 @cached
-def fig4_curve(theta_es=(0.1, 0.2, 0.3, 0.4), Ma=(5e5, 5e5, 5e5, 5e2, 5e2, 5e2), relax="scalar",
+def fig4_curve(theta_es=(0.1, 0.2, 0.3, 0.4), Ma=MA_DIAG, lmis: str = PAPER_LMIS,
                margin_tol: float = 1e-12) -> dict:
     """Fig. 4: δ_max and the gain δ_max·BᵀP0 of (16) against the bound θ_e of the box |θ_i| ≤ θ_e.
 
     Returns {"theta_e", "delta_max", "gain_norm", "P0_norm", "status"} as lists (min-trace P).
     """
-    rows = [theorem1_design(te, Ma, relax, margin_tol) for te in theta_es]
+    rows = [design(te, Ma, lmis, margin_tol=margin_tol) for te in theta_es]
     return {"theta_e": list(map(float, theta_es)), "delta_max": [r["delta_max"] for r in rows],
-            "gain_norm": [float(np.linalg.norm(r["gain"])) if r["gain"] is not None else float("nan") for r in rows],
+            "gain_norm": [float(np.linalg.norm(r["slope"])) if r["slope"] is not None else float("nan") for r in rows],
             "P0_norm": [float(np.linalg.norm(r["P"][0], 2)) if r["P"] is not None else float("nan") for r in rows],
             "status": [r["status"] for r in rows]}
 
@@ -373,7 +285,7 @@ def table1_bounds(mu_as=(0.0, 10.0, 50.0, 100.0, 500.0), lower: float = -0.99, u
 
 
 @cached
-def table2_radius(mu_as=(5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.4, radius: float = 1e9) -> dict:
+def table2_radius(mu_as=(5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = THETA_E, radius: float = 1e9) -> dict:
     """Table 2 under LMI Lab's feasibility radius: {μ_a: (status, δ_max)} for M_a = μ_a I on |θ_i| ≤ θ_e.
 
     Uses :func:`robsat_lib.synthesis.delta_max_table` with ``normalization="radius"``: the smallest
@@ -386,34 +298,6 @@ def table2_radius(mu_as=(5e1, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e: float = 0.
 
 
 # --- chapter 6 (numerical example) ---------------------------------------------------------
-#: The paper's design matrix of Section 5, M_a = diag(5e5, 5e5, 5e5, 5e2, 5e2, 5e2).
-EXAMPLE_MA = (5e5, 5e5, 5e5, 5e2, 5e2, 5e2)
-#: θ of the paper's Fig. 3: stiffnesses +40 %, dampings −40 %.
-FIG3_THETA = (0.4, 0.4, 0.4, -0.4, -0.4, -0.4)
-
-
-@cached
-def example_design(theta_e: float = 0.4, Ma: tuple = EXAMPLE_MA, normalization: str = "min_trace") -> dict:
-    """Theorem 1 on the box |θ_i| ≤ θ_e for the building of Section 5, as picklable essentials.
-
-    Uses :func:`robsat_lib.synthesis.theorem1` with Remark 2's relaxed LMIs (13), (25)-(27)
-    and the exact δ_max of (20).
-
-    Returns a dict with ``status``, ``P`` (K+1, n, n), ``delta_max`` (eq. (20), exact),
-    ``Ma`` (n, n), ``theta_e``, ``controller`` (the fixed-gain law (16) with δ = δ_max,
-    a FeedbackLaw for u_max = 700 N, None unless certified), ``gain`` (its row g:
-    u = −700·sat(g·x), 1/unit of state), ``engine`` and ``repr``.
-    """
-    from .synthesis import theorem1
-    system = _building()
-    Ma = np.diag(np.asarray(Ma, dtype=float)) if np.ndim(Ma) == 1 else np.asarray(Ma, dtype=float)
-    # the paper's example: Remark 2's relaxation, as LMI Lab would have been given it
-    d = theorem1(system, -theta_e, theta_e, Ma, relax=True, normalization=normalization)
-    status, P, dmax, engine = d.status, d.P, float(d.delta_max), "synthesis.theorem1 (relaxed)"
-    law = d.controller(u_max=700.0) if status == "certified" else None
-    return {"status": status, "P": None if P is None else np.asarray(P), "delta_max": dmax, "Ma": Ma,
-            "theta_e": float(theta_e), "controller": law,
-            "gain": None if law is None else np.asarray(law.gain), "engine": engine, "repr": repr(d)}
 
 
 def paper_vs_ours(ours: dict, paper: dict) -> "pd.DataFrame":
@@ -436,19 +320,19 @@ def paper_vs_ours(ours: dict, paper: dict) -> "pd.DataFrame":
 
 
 @cached
-def example_controllers(record: str = "chopra", theta_e: float = 0.4) -> dict:
+def example_controllers(record: str = "chopra", theta_e: float = THETA_E) -> dict:
     """The controllers of Table 3: LQR, MBBC, SSMC (tuned on ``record``) and the proposed law (16).
 
     Returns {"LQR", "MBBC", "SSMC", "Proposed"} → FeedbackLaw (u_max = 700 N).
     """
     from .controllers import comparison_controllers
-    cc = comparison_controllers(_building(), 700.0, motion=el_centro(0.112, record))
+    cc = comparison_controllers(_building(), U_MAX, motion=el_centro(PGA_G, record))
     out = {k: cc[k] for k in ("LQR", "MBBC", "SSMC")}
-    out["Proposed"] = example_design(theta_e)["controller"]
+    out["Proposed"] = design(theta_e)["controller"]
     return out
 
 
-def _law(name: str, record: str, theta_e: float = 0.4):
+def _law(name: str, record: str, theta_e: float = THETA_E):
     return None if name == "No control" else example_controllers(record, theta_e)[name]
 
 
@@ -459,7 +343,7 @@ def peak_table(names: tuple = ("No control", "LQR", "MBBC", "SSMC", "Proposed"),
 
     Returns {name: {"drift_cm" (3,), "acc" (3,), "peak_force"}} — the rows of Tables 3-4.
     """
-    system, motion = _building(), el_centro(0.112, record)
+    system, motion = _building(), el_centro(PGA_G, record)
     out = {}
     for name in names:
         r = simulate(system, _law(name, record), motion, theta=theta, t_end=t_end)
@@ -481,7 +365,7 @@ def table4(record: str = "chopra", t_end: float | None = None) -> dict:
 def histories(names: tuple = ("No control", "LQR", "Proposed"), theta=0.0, record: str = "chopra",
               t_end: float | None = None) -> dict:
     """Time histories for Figs. 2-3: {name: {"t" (s), "d1" (m), "a3" (m/s²), "u" (N)}}."""
-    system, motion = _building(), el_centro(0.112, record)
+    system, motion = _building(), el_centro(PGA_G, record)
     out = {}
     for name in names:
         r = simulate(system, _law(name, record), motion, theta=theta, t_end=t_end)
@@ -496,10 +380,10 @@ def fig5_forces(theta_es: tuple = (0.01, 0.2, 0.4), record: str = "chopra", t_en
     Returns {θ_e: {"delta_max", "gain" (n,), "status", "t", "u" (N), "drift_cm" (3,), "saturated"}};
     ``saturated`` is the fraction of time steps with |u| = u_max.
     """
-    system, motion = _building(), el_centro(0.112, record)
+    system, motion = _building(), el_centro(PGA_G, record)
     out = {}
     for te in theta_es:
-        d = example_design(te)
+        d = design(te)
         if d["controller"] is None:  # not certified: no law to run, and never "no control" in disguise
             out[te] = {"delta_max": d["delta_max"], "gain": None, "status": d["status"], "t": None, "u": None,
                        "drift_cm": None, "saturated": float("nan")}
@@ -507,19 +391,17 @@ def fig5_forces(theta_es: tuple = (0.01, 0.2, 0.4), record: str = "chopra", t_en
         r = simulate(system, d["controller"], motion, t_end=t_end)
         out[te] = {"delta_max": d["delta_max"], "gain": d["gain"], "status": d["status"], "t": r.t, "u": r.u,
                    "drift_cm": r.peak_drift * 100,
-                   "saturated": float(np.mean(np.abs(r.u) >= 700.0 * (1 - 1e-9)))}
+                   "saturated": float(np.mean(np.abs(r.u) >= U_MAX * (1 - 1e-9)))}
     return out
 
 
 def lyapunov_values(P: np.ndarray, theta, x: np.ndarray) -> np.ndarray:
-    """V(x, θ) = xᵀP(θ)x (eq. (5)) along a trajectory x (N, n), with P(θ) = P0 + Σ θ_i P_i (6)."""
-    P = np.asarray(P, dtype=float)
-    th = np.broadcast_to(np.asarray(theta, dtype=float), (P.shape[0] - 1,))
-    Pt = P[0] + np.tensordot(th, P[1:], axes=1)
+    """V(x, θ) = xᵀP(θ)x (eq. (5)) along a trajectory x (N, n), with P(θ) of (6) (:func:`~robsat_lib.building.affine_P`)."""
+    Pt = affine_P(P, theta)
     return np.sum((x @ Pt) * x, axis=1)
 
 
-def pointwise_conditions(theta, theta_e: float = 0.4) -> dict:
+def pointwise_conditions(theta, theta_e: float = THETA_E) -> dict:
     """The proof of Theorem 1 evaluated at one θ (in or out of the design box).
 
     V̇ ≤ xᵀ[A(θ)ᵀP(θ) + P(θ)A(θ) + M_a]x − xᵀ[M_a + βδ S(θ)]x with 0 < β ≤ 1 (eq. (21)), so
@@ -527,18 +409,14 @@ def pointwise_conditions(theta, theta_e: float = 0.4) -> dict:
     ≺ 0 and M_a + δ_max S(θ) ≻ 0. Returns the three extreme eigenvalues (normalised by the
     size of the terms: positive / negative / positive means the condition holds) and ``holds``.
     """
-    d = example_design(theta_e)
+    d = design(theta_e)
     system = _building()
     th = system.theta(theta)
-    P, Ma, B = d["P"], d["Ma"], system.B
-    Pt = P[0] + np.tensordot(th, P[1:], axes=1)
+    P, Ma = d["P"], d["Ma"]
+    Pt = affine_P(P, th)
     A = system.A(th)
     L = A.T @ Pt + Pt @ A + Ma
-    b0 = P[0] @ B
-    S = 2 * np.outer(b0, b0)
-    for i in range(system.K):
-        bi = P[i + 1] @ B
-        S += th[i] * (np.outer(b0, bi) + np.outer(bi, b0))
+    S = S_matrix(system, P, th)
     # congruence by Ma^{-1/2} makes the three tests comparable (eigenvalues relative to M_a)
     W = np.diag(1 / np.sqrt(np.diag(Ma)))
     pos = float(np.linalg.eigvalsh(W @ Pt @ W).min() / np.linalg.eigvalsh(W @ Pt @ W).max())
@@ -560,7 +438,7 @@ def _free_decay_run(system, law, motion, theta, P, t_end, t_rec, h=1e-3):
 
 
 @cached
-def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = 0.4, record: str = "chopra",
+def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = THETA_E, record: str = "chopra",
                 extra: float = 20.0, h: float = 2e-3, progress: bool = True) -> dict:
     """Robust stability over the design box |θ_i| ≤ θ_e: all 2^K vertices plus ``n_random`` uniform samples.
 
@@ -577,8 +455,8 @@ def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = 0.4, record
     """
     from tqdm.auto import tqdm
     system = _building()
-    motion = el_centro(0.112, record)
-    d = example_design(theta_e)
+    motion = el_centro(PGA_G, record)
+    d = design(theta_e)
     law, P = d["controller"], d["P"]
     rng = np.random.default_rng(seed)
     thetas = np.vstack([system.vertices(-theta_e, theta_e),
@@ -600,15 +478,15 @@ def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = 0.4, record
 
 
 @cached
-def lyapunov_trace(theta=FIG3_THETA, theta_e: float = 0.4, record: str = "chopra", extra: float = 20.0) -> dict:
+def lyapunov_trace(theta=FIG3_THETA, theta_e: float = THETA_E, record: str = "chopra", extra: float = 20.0) -> dict:
     """One controlled run with free decay and V(x, θ) along it (decimated to 10 ms for plotting).
 
     Returns ``t`` (s), ``V`` (J-like units of xᵀPx), ``d1`` (m), ``u`` (N), ``t_record`` and the
     summary of :func:`monte_carlo` for this θ (``drift_cm``, ``acc``, ``V_record_end``, …).
     """
     system = _building()
-    motion = el_centro(0.112, record)
-    d = example_design(theta_e)
+    motion = el_centro(PGA_G, record)
+    d = design(theta_e)
     r, V, k, summary = _free_decay_run(system, d["controller"], motion, theta, d["P"],
                                        motion.duration + extra, motion.duration)
     s = slice(None, None, 10)
@@ -618,7 +496,7 @@ def lyapunov_trace(theta=FIG3_THETA, theta_e: float = 0.4, record: str = "chopra
 
 
 @cached
-def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = 0.4, record: str = "chopra",
+def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = THETA_E, record: str = "chopra",
                 extra: float = 20.0) -> dict:
     """What the certificate does not cover: θ outside |θ_i| ≤ θ_e.
 
@@ -627,8 +505,8 @@ def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = 0.4,
     uncontrolled peaks, and V along the run (decimated to 10 ms).
     """
     system = _building()
-    motion = el_centro(0.112, record)
-    d = example_design(theta_e)
+    motion = el_centro(PGA_G, record)
+    d = design(theta_e)
     out = {}
     for th in thetas:
         r, V, k, summary = _free_decay_run(system, d["controller"], motion, th, d["P"],
@@ -644,47 +522,13 @@ def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = 0.4,
 
 # --- chapters 2-3 (stability, relaxation) ----------------------------------------------------
 def slice_system(params=(0, 3)):
-    """The building of Section 5 with only θ_i, i in ``params`` (0-based), uncertain; the others fixed at 0.
-
-    Returns an AffineSystem with K = len(params) (e.g. (0, 3): θ1 stiffness and θ4 damping of story 1),
-    used for the two-dimensional pictures of chapter 3.
-    """
-    from .building import AffineSystem
-    b = _building()
-    idx = [int(i) for i in params]
-    if not idx or len(set(idx)) != len(idx) or min(idx) < 0 or max(idx) >= b.K:
-        raise ValueError(f"params must be distinct indices in 0..{b.K - 1}, got {params!r}")
-    return AffineSystem(b.A0, b.A_i[idx], b.B, b.E, parameter_names=tuple(b.parameter_names[i] for i in idx),
-                        n_dof=b.n_dof, masses=b.masses)
+    """The building of Section 5 restricted to θ_i, i in ``params``: :meth:`~robsat_lib.building.AffineSystem.restrict`."""
+    return _building().restrict(params)
 
 
 def energy_lyapunov(system=None, eps: float = 1e-3) -> np.ndarray:
-    """P0 … PK of V(x, θ) = xᵀP(θ)x = q̇ᵀMq̇ + qᵀK(θ)q + 2ε qᵀMq̇ for a shear building (q: floor displacements).
-
-    The mechanical energy (doubled) plus a small cross term. P(θ) is affine in θ (only the stiffness
-    parameters enter, P_i = diag(K_i, 0)), and for 0 < ε small enough it is an affine quadratic
-    Lyapunov function on any box inside θ > −1: A(θ)ᵀP(θ) + P(θ)A(θ) = −[[2εK, εC], [εC, 2(C − εM)]]
-    is then negative definite, and A_iᵀP_i + P_iA_i = 0, so (15) holds with equality.
-
-    Returns
-    -------
-    ndarray, shape (K+1, n, n), physical coordinates.
-    """
-    system = _building() if system is None else system
-    if system.masses is None:
-        raise ValueError("energy_lyapunov needs a building model (AffineSystem with masses)")
-    if not eps > 0:
-        raise ValueError(f"eps must be positive, got {eps}")
-    nd = system.n_dof
-    M = np.diag(system.masses)
-    Z = np.zeros((nd, nd))
-
-    def block(Kpart, cross):
-        return np.block([[Kpart, cross], [cross, Z]])
-
-    P0 = np.block([[-M @ system.A0[nd:, :nd], eps * M], [eps * M, M]])
-    Pi = [block(-M @ Ai[nd:, :nd], Z) for Ai in system.A_i]
-    return np.array([P0] + Pi)
+    """:func:`robsat_lib.building.energy_lyapunov` (default: the building of Section 5)."""
+    return _energy_lyapunov(_building() if system is None else system, eps)
 
 
 def multiconvexity_report(system, P, rank_rtol: float = 1e-9) -> dict:
@@ -853,7 +697,7 @@ def headline_numbers(table1_mus: tuple = TABLE1_MUS, tables34: bool = True) -> d
         out[f"t1_mu{mu:g}"] = format_bound(row["reported"])
     out["slice_reach"] = format_bound(largest_upper(params=SLICE, relax=False, **SLICE_SEARCH)["reported"])
     out["qs_radius"] = format_bound(symmetric_quadratic_radius()["reported"])
-    out["design_delta_max"] = format_significant(example_design(0.4)["delta_max"], 3)
+    out["design_delta_max"] = format_significant(paper_design()["delta_max"], 3)
     if tables34:
         key = lambda name: name.lower().replace(" ", "")
         for prefix, table in (("t3", table3()), ("t4p", table4()[0.4]), ("t4m", table4()[-0.4])):
@@ -864,4 +708,5 @@ def headline_numbers(table1_mus: tuple = TABLE1_MUS, tables34: bool = True) -> d
     return out
 
 
-__all__ += ["another_machine", "headline_numbers", "TABLE1_MUS", "SLICE", "SLICE_SEARCH"]
+__all__ += ["another_machine", "headline_numbers", "design", "paper_design", "TABLE1_MUS", "SLICE", "SLICE_SEARCH",
+            "FIG3_THETA", "MA_DIAG", "U_MAX", "PGA_G", "THETA_E"]

@@ -7,6 +7,8 @@ stored in this repository):
 
 * ``"chopra"``: the classic record of Chopra's *Dynamics of Structures*, Δt = 0.02 s;
 * ``"peer"``: PEER NGA record RSN6, component ELC180, Δt = 0.01 s, 53.7 s long.
+
+See docs/design.md for the pipeline and the numerics.
 """
 from __future__ import annotations
 
@@ -16,6 +18,8 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+
+from .paper import PGA_G
 
 __all__ = ["G", "GroundMotion", "el_centro", "read_at2"]
 
@@ -146,13 +150,13 @@ def _peer() -> GroundMotion:
 _RECORDS = {"chopra": _chopra, "peer": _peer}
 
 
-def el_centro(pga_g: float = 0.112, record: str = "chopra") -> GroundMotion:
+def el_centro(pga_g: float = PGA_G, record: str = "chopra") -> GroundMotion:
     """The 1940 El Centro north-south record scaled to a peak of ``pga_g`` (g).
 
     Parameters
     ----------
     pga_g : float or None
-        Peak ground acceleration in g; the paper uses 0.112. ``None`` keeps the
+        Peak ground acceleration in g; the paper uses 0.112 (:data:`robsat_lib.paper.PGA_G`). ``None`` keeps the
         record's own amplitude.
     record : {"chopra", "peer"}
         Which digitisation: Chopra's (Δt = 0.02 s) or PEER RSN6 ELC180 (Δt = 0.01 s).

@@ -21,6 +21,13 @@ gives the largest δ_max and a well-defined gain; ``"plain"`` returns whatever f
 point the solver finds (the paper's feasibility solve); ``"radius"`` imitates LMI Lab's
 feasibility radius R: the smallest solution, refused if its norm exceeds R, else scaled out
 to norm R; ``"min_norm"`` is that smallest solution itself.
+
+Which LMIs are solved is a named variant, ``lmis`` (:data:`LMI_VARIANTS`): ``"exact"``,
+``"scalar"`` or ``"relaxed"``. *The paper's design* — Section 5's box and M_a with the
+variant :data:`PAPER_LMIS` — is :func:`paper_design`, the one definition every chapter and
+the lab use.
+
+See docs/design.md for the pipeline and the numerics.
 """
 from __future__ import annotations
 
@@ -30,20 +37,47 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .building import AffineSystem, check_box
+from . import paper
+from .building import AffineSystem, affine_P, check_box, paper_building
 from .controllers import FeedbackLaw
+from .paper import U_MAX
 from .stability import SEARCH_MARGIN, Certificate, aqs, check_Ma, largest_box
 
-__all__ = ["Theorem1Design", "theorem1", "delta_max", "condition20_margin", "gain_scheduled_law",
-           "delta_max_table", "bounds_table", "PAPER_MA"]
+__all__ = ["Theorem1Design", "theorem1", "paper_design", "delta_max", "delta_sweep", "S_matrix",
+           "condition20_margin", "gain_scheduled_law", "delta_max_table", "bounds_table", "PAPER_MA",
+           "LMI_VARIANTS", "LMI_LABELS", "PAPER_LMIS"]
 
-PAPER_MA = np.diag([5e5, 5e5, 5e5, 5e2, 5e2, 5e2])   # Section 5's design matrix M_a
+PAPER_MA = paper.MA   # Section 5's design matrix M_a (read-only; defined in robsat_lib.paper)
+
+#: The sets of LMIs Theorem 1 can be solved with: name → the ``relax`` of :func:`robsat_lib.stability.aqs`.
+LMI_VARIANTS = {"exact": False, "scalar": "scalar", "relaxed": True}
+#: What each variant solves, as the book's tables name it.
+LMI_LABELS = {"exact": "Theorem 1: (13), (15), (19)",
+              "scalar": "Remark 2 with N_i = λ_i I: (13), (25)-(27)",
+              "relaxed": "Remark 2: (13), (25)-(27), N_i ⪰ 0"}
+#: The variant of *the paper's design*: Remark 2's relaxation (see :func:`paper_design` for why).
+PAPER_LMIS = "relaxed"
 
 
-def _S(system, P, w):
-    """S(ω) of (20), shape (n, n): P0 B bᵀ + b BᵀP0 with b = P(ω)B."""
+def _relax_of(lmis: str):
+    if lmis not in LMI_VARIANTS:
+        raise ValueError(f"lmis must be one of {list(LMI_VARIANTS)}, got {lmis!r}")
+    return LMI_VARIANTS[lmis]
+
+
+def S_matrix(system: AffineSystem, P, omega) -> np.ndarray:
+    """S(ω) of (18) and (20), shape (n, n): 2P0BBᵀP0 + Σ ω_i (P0BBᵀP_i + P_iBBᵀP0) = P0B bᵀ + b BᵀP0, b = P(ω)B.
+
+    Parameters
+    ----------
+    system : AffineSystem
+    P : array_like, shape (K+1, n, n)
+    omega : array_like, shape (K,)
+        A vertex (or any θ).
+    """
+    P = np.asarray(P, dtype=float)
     P0B = P[0] @ system.B
-    b = (P[0] + np.tensordot(w, P[1:], axes=1)) @ system.B
+    b = affine_P(P, system.theta(omega)) @ system.B
     return np.outer(P0B, b) + np.outer(b, P0B)
 
 
@@ -62,7 +96,8 @@ def delta_max(system: AffineSystem, P, Ma, lower, upper) -> float:
     Returns
     -------
     float
-        δ_max ≥ 0 (dimensionless in the paper's units; 0 when M_a = 0, ∞ if no vertex limits δ).
+        δ_max ≥ 0 (dimensionless in the paper's units; 0 when M_a = 0, ∞ if no vertex limits δ:
+        every S(ω) ⪰ 0, up to eigenvalues within 1e-12 of its largest in size).
         (20) holds for every 0 < δ < δ_max and fails for δ > δ_max.
     """
     lo, up = check_box(lower, upper, system.K)
@@ -76,12 +111,14 @@ def delta_max(system: AffineSystem, P, Ma, lower, upper) -> float:
     L = np.linalg.cholesky(M * d[:, None] * d[None, :])
     V = system.vertices(lo, up)
     P0B = P[0] @ system.B                                             # (n,)
-    b = (P[0][None] + np.tensordot(V, P[1:], axes=1)) @ system.B      # (V, n): P(ω)B
+    b = affine_P(P, V) @ system.B                                     # (V, n): P(ω)B
     Li = sla.solve_triangular(L, np.eye(system.n), lower=True) * d[None, :]   # L⁻¹ D
     x, y = Li @ P0B, b @ Li.T                                          # L⁻¹D P0B and L⁻¹D P(ω)B
     S = x[None, :, None] * y[:, None, :]
-    lam = np.linalg.eigvalsh(-(S + np.swapaxes(S, 1, 2)))[:, -1]
-    pos = lam[lam > 0]
+    ev = np.linalg.eigvalsh(-(S + np.swapaxes(S, 1, 2)))
+    lam = ev[:, -1]
+    # an eigenvalue within 1e-12·max|λ| of zero is the rounding of a semidefinite S(ω): no limit
+    pos = lam[lam > 1e-12 * np.abs(ev).max(axis=1)]
     return float(1.0 / pos.max()) if pos.size else float("inf")
 
 
@@ -94,19 +131,28 @@ def condition20_margin(system: AffineSystem, P, Ma, lower, upper, delta: float) 
     ref = np.linalg.eigvalsh(Ms)[0]
     out = np.inf
     for w in system.vertices(lo, up):
-        S = _S(system, np.asarray(P, float), w) * d[:, None] * d[None, :]
+        S = S_matrix(system, P, w) * d[:, None] * d[None, :]
         out = min(out, np.linalg.eigvalsh(Ms + delta * S)[0] / ref)
     return float(out)
 
 
-def gain_scheduled_law(system: AffineSystem, P, theta, u_max: float = 700.0) -> FeedbackLaw:
+def delta_sweep(system: AffineSystem, P, Ma, lower, upper, deltas) -> float:
+    """Remark 1's sweep: the largest δ of the grid ``deltas`` for which (20) holds at every vertex.
+
+    A cross-check of :func:`delta_max` only. Returns NaN when no δ of the grid passes.
+    """
+    ok = [d for d in np.sort(np.asarray(deltas, float)) if condition20_margin(system, P, Ma, lower, upper, d) > 0]
+    return float(ok[-1]) if ok else float("nan")
+
+
+def gain_scheduled_law(system: AffineSystem, P, theta, u_max: float = U_MAX) -> FeedbackLaw:
     """The gain-scheduled robust optimal bang-bang law (12) for a known θ.
 
     u = −u_max sgn(BᵀP(θ)x): a FeedbackLaw with law="sign" and gain BᵀP(θ) (shape (n,)).
     """
     P = np.asarray(P, dtype=float)
     th = system.theta(theta)
-    g = (P[0] + np.tensordot(th, P[1:], axes=1)) @ system.B
+    g = affine_P(P, th) @ system.B
     return FeedbackLaw(g / np.max(np.abs(g)), u_max=u_max, law="sign", name=f"gain-scheduled (12), θ={th.round(3).tolist()}")
 
 
@@ -124,6 +170,8 @@ class Theorem1Design:
     Ma : ndarray (n, n)
     lower, upper : ndarray (K,)
     normalization : str
+    lmis : str
+        The variant solved (:data:`LMI_VARIANTS`; "custom" for a λ_i array).
     certificate : Certificate
     system : AffineSystem
     """
@@ -137,6 +185,8 @@ class Theorem1Design:
     normalization: str = "min_trace"
     certificate: Certificate | None = field(default=None, repr=False)
     system: AffineSystem = field(default=None, repr=False)
+    lmis: str = "exact"
+    system: AffineSystem = field(default=None, repr=False)
 
     @property
     def solve_time(self):
@@ -147,7 +197,7 @@ class Theorem1Design:
         d = self.delta_max if delta is None else float(delta)
         return d * (self.P[0] @ self.system.B)
 
-    def controller(self, delta=None, u_max: float = 700.0) -> FeedbackLaw:
+    def controller(self, delta=None, u_max: float = U_MAX) -> FeedbackLaw:
         """The fixed-gain law (16): u = −sat_{u_max}(δ BᵀP0 x) = −u_max clip(δ BᵀP0 x / u_max).
 
         ``delta=None`` uses δ_max. Raises ValueError for δ ≤ 0 or δ > δ_max (not covered by Theorem 1).
@@ -161,7 +211,7 @@ class Theorem1Design:
             raise ValueError(f"delta={d:g} exceeds delta_max={self.delta_max:g}: (20) fails")
         return FeedbackLaw(self.gain(d) / u_max, u_max=u_max, law="sat", name=f"robust saturation (16), δ={d:.4g}")
 
-    def gain_scheduled(self, theta, u_max: float = 700.0) -> FeedbackLaw:
+    def gain_scheduled(self, theta, u_max: float = U_MAX) -> FeedbackLaw:
         """The gain-scheduled law (12) with this design's P(θ)."""
         return gain_scheduled_law(self.system, self.P, theta, u_max)
 
@@ -171,17 +221,16 @@ class Theorem1Design:
 
     def delta_sweep(self, deltas) -> float:
         """Remark 1's sweep: the largest δ in ``deltas`` for which (20) holds (NaN if none)."""
-        ok = [d for d in np.sort(np.asarray(deltas, float)) if self.condition20(d) > 0]
-        return float(ok[-1]) if ok else float("nan")
+        return delta_sweep(self.system, self.P, self.Ma, self.lower, self.upper, deltas)
 
     def __repr__(self):
         c = self.certificate
-        return (f"Theorem1Design({self.status}: δ_max={self.delta_max:.4g} [{self.normalization}], "
+        return (f"Theorem1Design({self.status}: δ_max={self.delta_max:.4g} [{self.lmis}, {self.normalization}], "
                 f"margin={c.margin:.3g}, {c.solver}, {c.solve_time:.3f} s)")
 
 
-def theorem1(system: AffineSystem, lower, upper, Ma, relax=False, normalization="min_trace", radius=1e9,
-             solver="CLARABEL", **kw) -> Theorem1Design:
+def theorem1(system: AffineSystem, lower, upper, Ma, lmis: str = "exact", normalization="min_trace", radius=1e9,
+             solver="CLARABEL", relax=None, **kw) -> Theorem1Design:
     """Solve Theorem 1's LMIs for M_a and return the design with the exact δ_max.
 
     Parameters
@@ -191,10 +240,14 @@ def theorem1(system: AffineSystem, lower, upper, Ma, relax=False, normalization=
         The parameter box (3).
     Ma : array_like, shape (n, n) (or (n,) diagonal, or scalar μ_a for μ_a I)
         Symmetric positive definite design matrix of (19).
-    relax : bool, "scalar" or array (K,)
-        False (default): Theorem 1 as stated, (13), (15), (19); (15) is solved as linear
-        equalities (see :mod:`robsat_lib.stability`), which is fast and well conditioned.
-        True: Remark 2's relaxation, (13), (25)-(27).
+    lmis : {"exact", "scalar", "relaxed"}
+        Which LMIs (:data:`LMI_VARIANTS`). "exact" (default): Theorem 1 as stated, (13), (15),
+        (19); (15) is solved as linear equalities (see :mod:`robsat_lib.stability`), which is
+        fast and well conditioned. "relaxed": Remark 2's relaxation, (13), (25)-(27) with
+        N_i ⪰ 0 free; "scalar": the same with N_i = λ_i I.
+    relax : array (K,), optional
+        Fixed N_i = λ_i I instead of a named variant (``lmis`` is then reported as "custom");
+        a bool or "scalar" here is the same as the corresponding ``lmis``.
     normalization : {"min_trace", "plain", "radius", "min_norm"}
         Which feasible P to take (module docstring); δ_max depends on it.
 
@@ -215,16 +268,61 @@ def theorem1(system: AffineSystem, lower, upper, Ma, relax=False, normalization=
     if not np.any(M):
         raise ValueError("Ma must be positive definite for Theorem 1, got the zero matrix")
     lo, up = check_box(lower, upper, system.K)
+    if relax is None:
+        relax = _relax_of(lmis)
+    else:
+        named = {repr(v): k for k, v in LMI_VARIANTS.items()}
+        lmis = named.get(repr(relax), "custom") if isinstance(relax, (bool, str)) else "custom"
     cert = aqs(system, lo, up, relax=relax, Ma=M, normalization=normalization, radius=radius, solver=solver, **kw)
     if cert.status == "certified":
         dm = delta_max(system, cert.P, M, lo, up)
     else:
         dm = float("nan")
-    return Theorem1Design(cert.status, cert.P, dm, M, lo, up, normalization, cert, system)
+    return Theorem1Design(cert.status, cert.P, dm, M, lo, up, normalization, cert, system, lmis)
 
 
-def delta_max_table(system: AffineSystem, mus=(50, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e=0.4,
-                    normalization="radius", radius=1e9, relax=True, progress=True):
+def paper_design(lmis: str = PAPER_LMIS, *, theta_e: float = paper.THETA_E, Ma=paper.MA, system=None,
+                 normalization: str = "min_trace", **kw) -> Theorem1Design:
+    """*The paper's design*: Theorem 1 for Section 5's box |θ_i| ≤ θ_e = 0.4 and M_a = diag(5e5 ×3, 5e2 ×3).
+
+    The one definition of the design the book simulates (chapters 5, 6, 7 and the lab): the
+    building :func:`robsat_lib.building.paper_building`, the min-trace P, and the LMIs
+    :data:`PAPER_LMIS` = "relaxed", Remark 2's (13), (25)-(27) with N_i ⪰ 0. Why the relaxation
+    and not Theorem 1's own (13), (15), (19), which are what the theorem states and solve faster
+    here (our engine writes (15) as linear equalities): the paper's Remark 2 says that (15) is
+    the difficulty of a numerical implementation and replaces it by (25)-(27), and Section 5
+    computed its δ_max with LMI Lab, which needs strictly feasible LMIs and cannot solve (15)
+    as written (it has no interior, chapter 3). So Remark 2 is what the paper most probably
+    ran. It is also the larger feasible set (N_i = 0 turns a solution of (15), (19) into one of
+    (25)-(27)), and the design whose simulations make Tables 3 and 4. The other variants stay
+    one argument away (``lmis="exact"`` or ``"scalar"``) and chapter 5 compares all three.
+
+    Parameters
+    ----------
+    lmis : {"exact", "scalar", "relaxed"}
+        The variant (:data:`LMI_VARIANTS`); the default is the paper's.
+    theta_e : float
+        Half-width of the box; default :data:`robsat_lib.paper.THETA_E`.
+    Ma : array_like
+        Design matrix; default :data:`robsat_lib.paper.MA`.
+    system : AffineSystem, optional
+        Default: the shared building of Section 5.
+    normalization : str
+        Which feasible P (module docstring); δ_max depends on it.
+    **kw
+        Passed to :func:`theorem1` (``ma_margin``, ``margin_tol``, …).
+
+    Returns
+    -------
+    Theorem1Design
+    """
+    system = paper_building() if system is None else system
+    te = float(theta_e)
+    return theorem1(system, -te, te, Ma, lmis=lmis, normalization=normalization, **kw)
+
+
+def delta_max_table(system: AffineSystem, mus=(50, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4), theta_e=paper.THETA_E,
+                    normalization="radius", radius=1e9, lmis: str = PAPER_LMIS, progress=True):
     """Table 2: δ_max against μ_a (M_a = μ_a I) on |θ_i| ≤ θ_e.
 
     Returns
@@ -236,14 +334,15 @@ def delta_max_table(system: AffineSystem, mus=(50, 5e2, 1e3, 5e3, 1e4, 5e4, 6e4)
     rows = []
     for mu in tqdm(list(mus), desc="Table 2", disable=not progress, leave=False):
         if mu == 0:
-            rows.append((0.0, "certified" if aqs(system, -theta_e, theta_e, relax=relax).certified else "not", 0.0))
+            cert = aqs(system, -theta_e, theta_e, relax=_relax_of(lmis))
+            rows.append((0.0, "certified" if cert.certified else "not", 0.0))
             continue
-        d = theorem1(system, -theta_e, theta_e, float(mu), relax=relax, normalization=normalization, radius=radius)
+        d = theorem1(system, -theta_e, theta_e, float(mu), lmis=lmis, normalization=normalization, radius=radius)
         rows.append((float(mu), d.status, d.delta_max))
     return rows
 
 
-def bounds_table(system: AffineSystem, mus=(0, 10, 50, 100, 500), lower=-0.99, normalization="min_trace",
+def bounds_table(system: AffineSystem, mus=(0, 10, 50, 100, 500), lower=paper.TABLE1_LOWER, normalization="min_trace",
                  radius=1e9, relax=False, upper_bracket=(0.5, 1000.0), rtol=2e-2, progress=True, ma_margin=None,
                  margin_tol=SEARCH_MARGIN):
     """Table 1: the largest certified θ̄ (θ̲ fixed) against μ_a with M_a = μ_a I.

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import robsat_lib as rs
+from robsat_lib.building import affine_P, energy_lyapunov, three_story
 
 
 def _paper_matrices(m=1000.0, k=980e3, c=1407.0):
@@ -97,3 +98,51 @@ def test_theta_of_wrong_length_is_refused():
 def test_actuator_in_upper_story_pushes_both_floors():
     s = rs.shear_building([1000.0] * 3, [1e6] * 3, [1e3] * 3, actuator_story=2)
     np.testing.assert_allclose(s.B, [0, 0, 0, -1e-3, 1e-3, 0])
+
+
+def test_restrict_keeps_only_the_chosen_parameters():
+    b = three_story()
+    s = b.restrict((0, 3))
+    assert s.K == 2 and s.parameter_names == ("k1", "c1")
+    th = np.array([0.3, -0.5])
+    full = np.zeros(6); full[[0, 3]] = th
+    np.testing.assert_allclose(s.A(th), b.A(full), rtol=1e-14)
+    for bad in ((), (0, 0), (6,), (-1,)):
+        with pytest.raises(ValueError, match="params"):
+            b.restrict(bad)
+
+
+def test_energy_lyapunov_is_an_aqs_certificate_on_a_huge_box():
+    b = three_story()
+    P = energy_lyapunov(b, eps=1e-3)
+    M = np.diag(b.masses)
+    rng = np.random.default_rng(0)
+    for th in np.vstack([b.vertices(-0.99, 1000.0)[::7], rng.uniform(-0.99, 1000.0, (20, 6))]):
+        A = b.A(th)
+        Q = P[0] + np.tensordot(th, P[1:], axes=1)
+        # independent reference: stiffness and damping matrices rebuilt from the physical parameters
+        k, c = 980e3 * (1 + th[:3]), 1407.0 * (1 + th[3:])
+        Kc = np.diag([k[0] + k[1], k[1] + k[2], k[2]]) - np.diag(k[1:], 1) - np.diag(k[1:], -1)
+        Cc = np.diag([c[0] + c[1], c[1] + c[2], c[2]]) - np.diag(c[1:], 1) - np.diag(c[1:], -1)
+        L_ref = -np.block([[2e-3 * Kc, 1e-3 * Cc], [1e-3 * Cc, 2 * (Cc - 1e-3 * M)]])
+        L = A.T @ Q + Q @ A
+        np.testing.assert_allclose(L, L_ref, rtol=1e-9, atol=1e-9 * np.abs(L_ref).max())
+        d = 1 / np.sqrt(np.diag(-L))
+        assert np.linalg.eigvalsh(-L * d[:, None] * d).min() > 0
+        assert np.linalg.eigvalsh(Q).min() > 0
+    for i in range(6):
+        assert np.abs(b.A_i[i].T @ P[i + 1] + P[i + 1] @ b.A_i[i]).max() == 0.0
+    with pytest.raises(ValueError, match="eps"):
+        energy_lyapunov(b, eps=0.0)
+
+
+def test_affine_P_is_P0_plus_the_weighted_sum_for_one_theta_and_a_stack():
+    rng = np.random.default_rng(0)
+    P = rng.normal(size=(7, 6, 6))
+    th = rng.uniform(-1, 1, size=(4, 6))
+    ref = [P[0] + sum(t[i] * P[i + 1] for i in range(6)) for t in th]
+    np.testing.assert_allclose(affine_P(P, th), ref, rtol=1e-13)
+    np.testing.assert_allclose(affine_P(P, th[0]), ref[0], rtol=1e-13)
+    np.testing.assert_allclose(affine_P(P, 0.5), P[0] + 0.5 * P[1:].sum(axis=0), rtol=1e-13)
+    with pytest.raises(ValueError, match="theta"):
+        affine_P(P, np.zeros(5))

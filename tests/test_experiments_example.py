@@ -36,7 +36,7 @@ def test_peak_table_no_control_matches_a_direct_simulation():
 
 
 def test_paper_design_is_certified_and_its_law_respects_the_force_limit_and_decays():
-    d = ex.example_design(0.4)
+    d = ex.paper_design()
     assert d["status"] == "certified" and np.isfinite(d["delta_max"]) and d["delta_max"] > 0
     assert ex.pointwise_conditions(np.zeros(6))["holds"]             # the proof holds at the nominal point
     assert not ex.pointwise_conditions((-0.8,) * 6)["holds"]          # ...and not far outside the box

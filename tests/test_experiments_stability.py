@@ -7,40 +7,9 @@ from robsat_lib import experiments as ex
 from robsat_lib import three_story
 
 
-def test_slice_system_keeps_only_the_chosen_parameters():
-    b = three_story()
+def test_slice_system_is_the_restriction_of_the_papers_building():
     s = ex.slice_system((0, 3))
-    assert s.K == 2 and s.parameter_names == ("k1", "c1")
-    th = np.array([0.3, -0.5])
-    full = np.zeros(6); full[[0, 3]] = th
-    np.testing.assert_allclose(s.A(th), b.A(full), rtol=1e-14)
-    for bad in ((), (0, 0), (6,), (-1,)):
-        with pytest.raises(ValueError, match="params"):
-            ex.slice_system(bad)
-
-
-def test_energy_lyapunov_is_an_aqs_certificate_on_a_huge_box():
-    b = three_story()
-    P = ex.energy_lyapunov(b, eps=1e-3)
-    M = np.diag(b.masses)
-    rng = np.random.default_rng(0)
-    for th in np.vstack([b.vertices(-0.99, 1000.0)[::7], rng.uniform(-0.99, 1000.0, (20, 6))]):
-        A = b.A(th)
-        Q = P[0] + np.tensordot(th, P[1:], axes=1)
-        # independent reference: stiffness and damping matrices rebuilt from the physical parameters
-        k, c = 980e3 * (1 + th[:3]), 1407.0 * (1 + th[3:])
-        Kc = np.diag([k[0] + k[1], k[1] + k[2], k[2]]) - np.diag(k[1:], 1) - np.diag(k[1:], -1)
-        Cc = np.diag([c[0] + c[1], c[1] + c[2], c[2]]) - np.diag(c[1:], 1) - np.diag(c[1:], -1)
-        L_ref = -np.block([[2e-3 * Kc, 1e-3 * Cc], [1e-3 * Cc, 2 * (Cc - 1e-3 * M)]])
-        L = A.T @ Q + Q @ A
-        np.testing.assert_allclose(L, L_ref, rtol=1e-9, atol=1e-9 * np.abs(L_ref).max())
-        d = 1 / np.sqrt(np.diag(-L))
-        assert np.linalg.eigvalsh(-L * d[:, None] * d).min() > 0
-        assert np.linalg.eigvalsh(Q).min() > 0
-    for i in range(6):
-        assert np.abs(b.A_i[i].T @ P[i + 1] + P[i + 1] @ b.A_i[i]).max() == 0.0
-    with pytest.raises(ValueError, match="eps"):
-        ex.energy_lyapunov(b, eps=0.0)
+    np.testing.assert_array_equal(s.A_i, three_story().restrict((0, 3)).A_i)
 
 
 def _inline_quadratic(system, r):
