@@ -22,6 +22,7 @@ from scipy.linalg import expm
 
 from .building import AffineSystem
 from .ground import GroundMotion
+from .paper import U_MAX
 
 try:  # numba is a dependency; the fallback keeps the library importable without it
     from numba import njit
@@ -32,7 +33,7 @@ except ImportError:  # pragma: no cover
 __all__ = ["Response", "simulate", "discretize", "DivergenceWarning", "LAWS"]
 
 LAWS = {"none": 0, "sat": 1, "sign": 2}
-DEFAULT_U_MAX = 700.0   # N: the paper's actuator, for a plain callable x -> u (which carries no limit)
+DEFAULT_U_MAX = U_MAX   # N: the paper's actuator, for a plain callable x -> u (which carries no limit)
 _DIVERGED = 1e6  # |x| beyond a kilometre means the run has blown up
 
 

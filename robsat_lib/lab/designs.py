@@ -17,23 +17,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..building import AffineSystem, three_story
+from .. import synthesis as _synthesis
+from ..building import AffineSystem, paper_building
 from ..controllers import LQR, FeedbackLaw
-from ..experiments import cached
+from ..cache import cached
 from ..ground import el_centro
+from ..paper import MA_DIAG, U_MAX
 
 __all__ = ["Design", "theorem1_design", "delta_max_exact", "ma_shape", "PAPER_MA", "MA_SHAPES",
            "NORMALIZATION_LABELS", "LMI_LABELS", "RECORD_LABELS", "STATUS_COLORS"]
 
-PAPER_MA = (5e5, 5e5, 5e5, 5e2, 5e2, 5e2)
+PAPER_MA = MA_DIAG          # Section 5's M_a (robsat_lib.paper)
 #: shape D of M_a = μ_a·D for the paper's building; the paper's preset is μ_a = 5e5 with "paper"
 MA_SHAPES = {"identity": (1.0,) * 6, "paper": tuple(v / 5e5 for v in PAPER_MA)}
 #: normalisations of P offered by the lab (names of the LMI engine)
 NORMALIZATION_LABELS = {"radius": "bounded P (paper: LMI Lab radius 1e9)",
                         "min_trace": "scale-free (smallest trace P0)"}
-#: which LMIs certify the design: Theorem 1's own, with (15) solved exactly as equalities
-#: (fast), or Remark 2's relaxation with free N_i ⪰ 0 (what LMI Lab was given; slower)
-LMI_LABELS = {"exact": "Theorem 1: (13), (15), (19)", "relaxed": "Remark 2: (13), (25)-(27)"}
+#: which LMIs certify the design (names and labels of robsat_lib.synthesis): Theorem 1's own, with
+#: (15) solved exactly as equalities (fast, the lab's default), or Remark 2's relaxation with free
+#: N_i ⪰ 0 (synthesis.PAPER_LMIS: the paper's design of chapters 5 and 6; slower)
+LMI_LABELS = {k: _synthesis.LMI_LABELS[k] for k in ("exact", "relaxed")}
 RECORD_LABELS = {"chopra": "El Centro, Chopra (0.02 s)", "peer": "El Centro, PEER RSN6 (0.01 s)"}
 STATUS_COLORS = {"certified": "#1a7f37", "infeasible": "#b42318", "inconclusive": "#b54708"}
 
@@ -93,7 +96,7 @@ class Design:
         return (self.status == "certified" and self.switching is not None
                 and np.isfinite(self.delta_max) and self.delta_max > 0)
 
-    def law(self, delta_fraction: float = 1.0, u_max: float = 700.0) -> FeedbackLaw:
+    def law(self, delta_fraction: float = 1.0, u_max: float = U_MAX) -> FeedbackLaw:
         """The saturated law (16) with δ = ``delta_fraction``·δ_max and force limit ``u_max`` (N).
 
         The law carries its ``u_max``: :func:`robsat_lib.simulate.simulate` runs it at that limit.
@@ -135,7 +138,7 @@ def theorem1_design(system: AffineSystem, theta_e: float, Ma, normalization: str
     t0 = time.perf_counter()
     out = functools.partial(Design, theta_e=te, Ma=Ma, normalization=normalization, lmis=lmis)
     try:
-        d = synthesis.theorem1(system, -te, te, np.diag(Ma), relax=lmis == "relaxed", normalization=normalization)
+        d = synthesis.theorem1(system, -te, te, np.diag(Ma), lmis=lmis, normalization=normalization)
         msg = d.certificate.message
         if d.status != "certified":
             return out(d.status, message=msg or d.status, solve_time=time.perf_counter() - t0)
@@ -155,8 +158,8 @@ def theorem1_design(system: AffineSystem, theta_e: float, Ma, normalization: str
 
 @functools.lru_cache(maxsize=1)
 def _paper_building() -> AffineSystem:
-    """One shared instance: the LMI engine builds its problem structure once per system object."""
-    return three_story()
+    """The one shared building of Section 5 (:func:`robsat_lib.building.paper_building`)."""
+    return paper_building()
 
 
 @cached

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..paper import PGA_G, U_MAX
 from ..building import AffineSystem
 from ..controllers import FeedbackLaw
 from ..ground import el_centro
@@ -200,7 +201,7 @@ class LabModel:
         The LQR compared against (default: tuned to u_max on each record, cached on disk).
     """
 
-    def __init__(self, system: AffineSystem | None = None, *, u_max=700.0, h=1e-3, pga_g=0.112,
+    def __init__(self, system: AffineSystem | None = None, *, u_max=U_MAX, h=1e-3, pga_g=PGA_G,
                  designer=None, lqr=None):
         self.system = _paper_building() if system is None else system
         self.u_max, self.h, self.pga_g = float(u_max), float(h), float(pga_g)

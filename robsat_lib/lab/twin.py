@@ -15,6 +15,7 @@ from importlib import resources
 
 import numpy as np
 
+from ..paper import PGA_G, U_MAX
 from ..experiments import cached
 from ..ground import el_centro
 from .designs import _lqr_on_disk, _paper_building, default_designer
@@ -42,7 +43,7 @@ def _quantize(y):
 @cached
 def twin_grid(theta_e_values=(0.1, 0.3, 0.5, 0.7), mu_a_values=(5e3, 5e4, 5e5),
               theta_cases=(("nominal", 0.0), ("θ = +0.4", 0.4), ("θ = −0.4", -0.4)),
-              ma_shape="paper", normalization="min_trace", record="chopra", u_max=700.0, pga_g=0.112,
+              ma_shape="paper", normalization="min_trace", record="chopra", u_max=U_MAX, pga_g=PGA_G,
               h=1e-3, progress=True, designer=None, lmis="exact") -> dict:
     """Designs and responses over θ_e × μ_a × θ cases for the kernel-free twin (cached on disk).
 

@@ -15,6 +15,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ..paper import PGA_G, U_MAX
 from . import render
 from .designs import LMI_LABELS, NORMALIZATION_LABELS, RECORD_LABELS
 from .model import LabModel, Settings
@@ -93,8 +94,8 @@ class Lab:
     get_design, get_run = _from_model("get_design"), _from_model("get_run")
 
     def __init__(self, system=None, *, theta_e=0.4, mu_a=5e5, ma_shape="paper", delta_fraction=1.0,
-                 normalization="min_trace", lmis="exact", record="chopra", u_max=700.0, h=1e-3,
-                 pga_g=0.112, designer=None, lqr=None):
+                 normalization="min_trace", lmis="exact", record="chopra", u_max=U_MAX, h=1e-3,
+                 pga_g=PGA_G, designer=None, lqr=None):
         import ipywidgets as W
 
         self.model = LabModel(system, u_max=u_max, h=h, pga_g=pga_g, designer=designer, lqr=lqr)
