@@ -26,6 +26,9 @@ class Status(str, Enum):
     def __str__(self):
         return self.value
 
+    def __repr__(self):          # in sets, dicts and tables a verdict reads as the word it is
+        return repr(self.value)
+
     def __format__(self, spec):
         return format(self.value, spec)
 
