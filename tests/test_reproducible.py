@@ -66,13 +66,13 @@ def test_the_headline_numbers_are_real_results(printed_here):
 
 
 def test_another_machine_really_changes_the_data():
-    nominal = ex._building()
+    nominal = ex.current_building()
     with ex.another_machine(relative=1e-10, seed=0):
-        other = ex._building()
+        other = ex.current_building()
     assert other is not nominal
     rel = abs(other.A0 - nominal.A0).max() / abs(nominal.A0).max()
     assert 1e-11 < rel < 1e-9
-    assert ex._building() is nominal
+    assert ex.current_building() is nominal
 
 
 @pytest.mark.parametrize("x, digits, expected", [(189.07, 1, 100.0), (5.41, 1, 5.0), (26.4, 2, 26.0),
