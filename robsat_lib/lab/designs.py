@@ -2,7 +2,7 @@
 
 :class:`Design` holds one outcome of Theorem 1 for a (θ_e, M_a, normalisation, LMIs);
 :func:`theorem1_design` computes it and never raises on solver trouble; the paper's building,
-its design and its LQR are cached on disk (``robsat_lib.experiments.cached``). Also the
+its design and its LQR are cached on disk (``robsat_lib.cache.cached``). Also the
 choices the lab offers (M_a shapes, normalisations, LMIs, records) and their labels.
 
 See docs/design.md for the pipeline and the numerics.

@@ -16,7 +16,7 @@ from importlib import resources
 import numpy as np
 
 from ..paper import PGA_G, U_MAX
-from ..experiments import cached
+from ..cache import cached
 from ..ground import el_centro
 from .designs import _lqr_on_disk, _paper_building, default_designer
 from .designs import ma_shape as ma_shape_of
