@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..building import AffineSystem, check_box
+from ..building import AffineSystem, affine_P, check_box
 from .results import CheckResult
 from .scaling import scaling, symmetric_part
 
@@ -114,7 +114,7 @@ def check_certificate(system: AffineSystem, lower, upper, P, N=None, Ma=None) ->
     allowance = float(np.sum(nu * width ** 2 / 4) + np.sum(eta * np.maximum(lo ** 2, up ** 2)))
 
     Av = sc.A0[None] + np.tensordot(V, sc.Ai, axes=1)             # (V, n, n)
-    Qv = Pt[0][None] + np.tensordot(V, Pt[1:], axes=1)             # (V, n, n)
+    Qv = affine_P(Pt, V)                                            # P(ω) at every vertex, (V, n, n)
     X = np.swapaxes(Av, -1, -2) @ Qv
     L = X + np.swapaxes(X, -1, -2) + Mt[None]
     size = 2 * np.linalg.norm(Av, 2, axis=(1, 2)) * np.linalg.norm(Qv, 2, axis=(1, 2)) + np.linalg.norm(Mt, 2)
