@@ -204,19 +204,17 @@ def _resample(motion: GroundMotion, h: float, t_end: float | None):
     return t, np.ascontiguousarray(ag)
 
 
-def controller_law(controller, u_max: float | None = None):
+def controller_law(controller, u_max: float):
     """(law, gain, u_c) of a controller for the kernel, or None for a plain callable.
 
-    ``u_c`` is the controller's own ``u_max`` when it has one; otherwise ``u_max`` (N).
+    ``u_max`` is the run's force limit (N) as :func:`_force_limit` resolved it: the law's own.
     """
     if controller is None:
         return LAWS["none"], None, 0.0
     law = getattr(controller, "law", None)
     gain = getattr(controller, "gain", None)
     if law in ("sat", "sign") and gain is not None:
-        own = getattr(controller, "u_max", None)
-        u_c = float(own if own is not None else (DEFAULT_U_MAX if u_max is None else u_max))
-        return LAWS[law], np.ascontiguousarray(gain, dtype=float).reshape(-1), u_c
+        return LAWS[law], np.ascontiguousarray(gain, dtype=float).reshape(-1), float(u_max)
     if callable(controller):
         return None
     raise TypeError(f"controller must be None, a controller with `law` and `gain`, or a callable x -> u; got {controller!r}")

@@ -186,7 +186,6 @@ class Theorem1Design:
     certificate: Certificate | None = field(default=None, repr=False)
     system: AffineSystem = field(default=None, repr=False)
     lmis: str = "exact"
-    system: AffineSystem = field(default=None, repr=False)
 
     @property
     def solve_time(self):
@@ -271,14 +270,15 @@ def theorem1(system: AffineSystem, lower, upper, Ma, lmis: str = "exact", normal
     if relax is None:
         relax = _relax_of(lmis)
     else:
-        named = {repr(v): k for k, v in LMI_VARIANTS.items()}
-        lmis = named.get(repr(relax), "custom") if isinstance(relax, (bool, str)) else "custom"
+        lmis = ({v: k for k, v in LMI_VARIANTS.items()}.get(relax, "custom")
+                if isinstance(relax, (bool, str)) else "custom")
     cert = aqs(system, lo, up, relax=relax, Ma=M, normalization=normalization, radius=radius, solver=solver, **kw)
     if cert.status == "certified":
         dm = delta_max(system, cert.P, M, lo, up)
     else:
         dm = float("nan")
-    return Theorem1Design(cert.status, cert.P, dm, M, lo, up, normalization, cert, system, lmis)
+    return Theorem1Design(cert.status, cert.P, dm, M, lo, up, normalization=normalization, certificate=cert,
+                          system=system, lmis=lmis)
 
 
 def paper_design(lmis: str = PAPER_LMIS, *, theta_e: float = paper.THETA_E, Ma=paper.MA, system=None,

@@ -156,10 +156,7 @@ def theorem1_design(system: AffineSystem, theta_e: float, Ma, normalization: str
                    solve_time=time.perf_counter() - t0)
 
 
-@functools.lru_cache(maxsize=1)
-def _paper_building() -> AffineSystem:
-    """The one shared building of Section 5 (:func:`robsat_lib.building.paper_building`)."""
-    return paper_building()
+_paper_building = paper_building      # the one shared building of Section 5 (already cached)
 
 
 @cached
