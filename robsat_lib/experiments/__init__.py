@@ -12,6 +12,8 @@ numbers the book prints:
 - :mod:`.certificates` — slices, certificates and box searches (chapters 2-4);
 - :mod:`.theorem1` — the design, Tables 1-2, Fig. 4 (chapter 5);
 - :mod:`.example` — the controllers, Tables 3-4, Figs. 2-3 and 5, robust stability (chapter 6);
+- :mod:`.records` — which El Centro reading the paper used: :func:`record_forensics`,
+  :func:`chosen_reading` (chapter 6);
 - :mod:`.headline` — :func:`headline_numbers`, every number the book prints, as printed.
 
 The notebooks call them as ``from robsat_lib import experiments as ex; ex.<name>``: every public
@@ -23,7 +25,7 @@ from __future__ import annotations
 
 from ..cache import cached, clear_cache
 from ..paper import FIG3_THETA, MA_DIAG, PAPER, PGA_G, THETA_E, U_MAX
-from . import certificates, comparison, example, headline, machine, theorem1
+from . import certificates, comparison, example, headline, machine, records, theorem1
 from .certificates import (aqs_lyapunov, energy_lyapunov, largest_upper, multiconvexity_formulations,
                            multiconvexity_report, rank_one_factors, search_summary, slice_system,
                            symmetric_quadratic_radius)
@@ -32,10 +34,12 @@ from .example import (example_controllers, fig5_forces, histories, lyapunov_trac
                       outside_box, peak_table, pointwise_conditions, table3, table4)
 from .headline import SLICE, SLICE_SEARCH, TABLE1_MUS, headline_numbers
 from .machine import another_machine, current_building, uncontrolled_peaks
+from .records import (DECIMATED_DT, FREE_CHOICES, G_ALTERNATIVE, QUOTED_PGAS, READINGS, TIE_TOL, Reading,
+                      chosen_reading, free_choices, neighbours, record_forensics)
 from .theorem1 import design, fig4_curve, paper_design, table1_bounds, table2_delta, table2_radius
 
 _building = current_building  # the name before the split into a package; use current_building
 
 __all__ = ["cached", "clear_cache", "FIG3_THETA", "MA_DIAG", "PAPER", "PGA_G", "THETA_E", "U_MAX",
            *machine.__all__, *comparison.__all__, *certificates.__all__, *theorem1.__all__, *example.__all__,
-           *headline.__all__]
+           *headline.__all__, *records.__all__]
