@@ -30,12 +30,13 @@ from .certificates import (aqs_lyapunov, energy_lyapunov, largest_upper, multico
                            multiconvexity_report, rank_one_factors, search_summary, slice_system,
                            symmetric_quadratic_radius)
 from .comparison import compare, paper_vs_ours
-from .example import (example_controllers, fig5_forces, histories, lyapunov_trace, lyapunov_values, monte_carlo,
+from .example import (boundary_sensitivity, example_controllers, fig5_forces, histories, lyapunov_trace, lyapunov_values, monte_carlo,
                       outside_box, peak_table, pointwise_conditions, table3, table4)
 from .headline import SLICE, SLICE_SEARCH, TABLE1_MUS, headline_numbers
 from .machine import another_machine, current_building, uncontrolled_peaks
 from .records import (DECIMATED_DT, FREE_CHOICES, G_ALTERNATIVE, QUOTED_PGAS, READINGS, TIE_TOL, Reading,
-                      chosen_reading, free_choices, neighbours, record_forensics)
+                      NAMED_READINGS, chosen_reading, free_choices, neighbours, record_forensics,
+                      record_motion)
 from .theorem1 import design, fig4_curve, paper_design, table1_bounds, table2_delta, table2_radius
 
 _building = current_building  # the name before the split into a package; use current_building

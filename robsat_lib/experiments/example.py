@@ -5,7 +5,12 @@ The four controllers of Table 3 (:func:`example_controllers`), their peak respon
 Fig. 5's forces for designs on several boxes (:func:`fig5_forces`), V(x, θ) along a run
 (:func:`lyapunov_values`, :func:`lyapunov_trace`), the Monte Carlo over the design box
 (:func:`monte_carlo`), and what the certificate does not cover: the proof of Theorem 1 at one
-θ (:func:`pointwise_conditions`) and runs outside the box (:func:`outside_box`).
+θ (:func:`pointwise_conditions`) and runs outside the box (:func:`outside_box`); how the
+boundary layer of MBBC and SSMC moves their peaks (:func:`boundary_sensitivity`).
+
+``record`` is a name of :data:`~robsat_lib.experiments.records.NAMED_READINGS`: ``"paper"``
+(the reading of El Centro the forensics selects, the default for every comparison with the
+paper), ``"chopra"`` or ``"peer"`` (each digitisation's own peak scaled to 0.112 g).
 
 See docs/design.md for the pipeline and the numerics.
 """
@@ -14,26 +19,26 @@ from __future__ import annotations
 import numpy as np
 
 from . import machine
+from .records import record_motion
 from .theorem1 import design
 from ..building import affine_P
 from ..cache import cached
-from ..ground import el_centro
-from ..paper import FIG3_THETA, PGA_G, THETA_E, U_MAX
+from ..paper import FIG3_THETA, THETA_E, U_MAX
 from ..simulate import simulate
 from ..synthesis import S_matrix
 
 __all__ = ["example_controllers", "peak_table", "table3", "table4", "histories", "fig5_forces", "lyapunov_values",
-           "pointwise_conditions", "monte_carlo", "lyapunov_trace", "outside_box"]
+           "pointwise_conditions", "monte_carlo", "lyapunov_trace", "outside_box", "boundary_sensitivity"]
 
 
 @cached
-def example_controllers(record: str = "chopra", theta_e: float = THETA_E) -> dict:
+def example_controllers(record: str = "paper", theta_e: float = THETA_E) -> dict:
     """The controllers of Table 3: LQR, MBBC, SSMC (tuned on ``record``) and the proposed law (16).
 
     Returns {"LQR", "MBBC", "SSMC", "Proposed"} → FeedbackLaw (u_max = 700 N).
     """
     from ..controllers import comparison_controllers
-    cc = comparison_controllers(machine.current_building(), U_MAX, motion=el_centro(PGA_G, record))
+    cc = comparison_controllers(machine.current_building(), U_MAX, motion=record_motion(record))
     out = {k: cc[k] for k in ("LQR", "MBBC", "SSMC")}
     out["Proposed"] = design(theta_e)["controller"]
     return out
@@ -45,12 +50,12 @@ def _law(name: str, record: str, theta_e: float = THETA_E):
 
 @cached
 def peak_table(names: tuple = ("No control", "LQR", "MBBC", "SSMC", "Proposed"), theta=0.0,
-               record: str = "chopra", t_end: float | None = None) -> dict:
+               record: str = "paper", t_end: float | None = None) -> dict:
     """Peak drifts (cm), absolute accelerations (m/s²) and force (N) of each controller at θ.
 
     Returns {name: {"drift_cm" (3,), "acc" (3,), "peak_force"}} — the rows of Tables 3-4.
     """
-    system, motion = machine.current_building(), el_centro(PGA_G, record)
+    system, motion = machine.current_building(), record_motion(record)
     out = {}
     for name in names:
         r = simulate(system, _law(name, record), motion, theta=theta, t_end=t_end)
@@ -58,21 +63,21 @@ def peak_table(names: tuple = ("No control", "LQR", "MBBC", "SSMC", "Proposed"),
     return out
 
 
-def table3(record: str = "chopra", t_end: float | None = None) -> dict:
+def table3(record: str = "paper", t_end: float | None = None) -> dict:
     """Table 3 (nominal system): :func:`peak_table` for the five columns of the paper."""
     return peak_table(("No control", "LQR", "MBBC", "SSMC", "Proposed"), 0.0, record, t_end)
 
 
-def table4(record: str = "chopra", t_end: float | None = None) -> dict:
+def table4(record: str = "paper", t_end: float | None = None) -> dict:
     """Table 4: {θ: peak_table} for θ_i = +0.4 and θ_i = −0.4 (all six), No control / SSMC / Proposed."""
     return {th: peak_table(("No control", "SSMC", "Proposed"), th, record, t_end) for th in (0.4, -0.4)}
 
 
 @cached
-def histories(names: tuple = ("No control", "LQR", "Proposed"), theta=0.0, record: str = "chopra",
+def histories(names: tuple = ("No control", "LQR", "Proposed"), theta=0.0, record: str = "paper",
               t_end: float | None = None) -> dict:
     """Time histories for Figs. 2-3: {name: {"t" (s), "d1" (m), "a3" (m/s²), "u" (N)}}."""
-    system, motion = machine.current_building(), el_centro(PGA_G, record)
+    system, motion = machine.current_building(), record_motion(record)
     out = {}
     for name in names:
         r = simulate(system, _law(name, record), motion, theta=theta, t_end=t_end)
@@ -81,13 +86,13 @@ def histories(names: tuple = ("No control", "LQR", "Proposed"), theta=0.0, recor
 
 
 @cached
-def fig5_forces(theta_es: tuple = (0.01, 0.2, 0.4), record: str = "chopra", t_end: float | None = None) -> dict:
+def fig5_forces(theta_es: tuple = (0.01, 0.2, 0.4), record: str = "paper", t_end: float | None = None) -> dict:
     """Fig. 5: the proposed law designed for |θ_i| ≤ θ_e, each run on the nominal building.
 
     Returns {θ_e: {"delta_max", "gain" (n,), "status", "t", "u" (N), "drift_cm" (3,), "saturated"}};
     ``saturated`` is the fraction of time steps with |u| = u_max.
     """
-    system, motion = machine.current_building(), el_centro(PGA_G, record)
+    system, motion = machine.current_building(), record_motion(record)
     out = {}
     for te in theta_es:
         d = design(te)
@@ -145,7 +150,7 @@ def _free_decay_run(system, law, motion, theta, P, t_end, t_rec, h=1e-3):
 
 
 @cached
-def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = THETA_E, record: str = "chopra",
+def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = THETA_E, record: str = "paper",
                 extra: float = 20.0, h: float = 2e-3, progress: bool = True) -> dict:
     """Robust stability over the design box |θ_i| ≤ θ_e: all 2^K vertices plus ``n_random`` uniform samples.
 
@@ -162,7 +167,7 @@ def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = THETA_E, re
     """
     from tqdm.auto import tqdm
     system = machine.current_building()
-    motion = el_centro(PGA_G, record)
+    motion = record_motion(record)
     d = design(theta_e)
     law, P = d["controller"], d["P"]
     rng = np.random.default_rng(seed)
@@ -185,14 +190,14 @@ def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = THETA_E, re
 
 
 @cached
-def lyapunov_trace(theta=FIG3_THETA, theta_e: float = THETA_E, record: str = "chopra", extra: float = 20.0) -> dict:
+def lyapunov_trace(theta=FIG3_THETA, theta_e: float = THETA_E, record: str = "paper", extra: float = 20.0) -> dict:
     """One controlled run with free decay and V(x, θ) along it (decimated to 10 ms for plotting).
 
     Returns ``t`` (s), ``V`` (J-like units of xᵀPx), ``d1`` (m), ``u`` (N), ``t_record`` and the
     summary of :func:`monte_carlo` for this θ (``drift_cm``, ``acc``, ``V_record_end``, …).
     """
     system = machine.current_building()
-    motion = el_centro(PGA_G, record)
+    motion = record_motion(record)
     d = design(theta_e)
     r, V, k, summary = _free_decay_run(system, d["controller"], motion, theta, d["P"],
                                        motion.duration + extra, motion.duration)
@@ -203,7 +208,7 @@ def lyapunov_trace(theta=FIG3_THETA, theta_e: float = THETA_E, record: str = "ch
 
 
 @cached
-def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = THETA_E, record: str = "chopra",
+def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = THETA_E, record: str = "paper",
                 extra: float = 20.0) -> dict:
     """What the certificate does not cover: θ outside |θ_i| ≤ θ_e.
 
@@ -212,7 +217,7 @@ def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = THET
     uncontrolled peaks, and V along the run (decimated to 10 ms).
     """
     system = machine.current_building()
-    motion = el_centro(PGA_G, record)
+    motion = record_motion(record)
     d = design(theta_e)
     out = {}
     for th in thetas:
@@ -224,4 +229,23 @@ def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = THET
         out[tuple(th)] = {"conditions": pointwise_conditions(th, theta_e), **summary,
                           "drift_cm_free": rf.peak_drift * 100, "t": r.t[::10], "V": V[::10],
                           "t_record": motion.duration}
+    return out
+
+
+@cached
+def boundary_sensitivity(betas: tuple = (0.3, 0.1, 0.03, 0.01, 0.003), record: str = "paper") -> dict:
+    """Peak drifts of MBBC and SSMC (nominal building) against the boundary-layer fraction β.
+
+    ε = β·max_t |σ(t)| along the uncontrolled response to ``record`` (the rule of
+    :mod:`robsat_lib.controllers`; the tables use β = 0.1); MBBC keeps the LQR's Riccati P.
+    Returns {"betas", "free_drift_cm" (3,), "MBBC": (B, 3) cm, "SSMC": (B, 3) cm}.
+    """
+    from ..controllers import MBBC, SSMC
+    system, motion = machine.current_building(), record_motion(record)
+    r = example_controllers(record)["LQR"].r
+    free = simulate(system, None, motion).peak_drift * 100
+    out = {"betas": tuple(map(float, betas)), "free_drift_cm": free}
+    for name, build in (("MBBC", lambda b: MBBC(system, U_MAX, r=r, boundary_fraction=b, motion=motion)),
+                        ("SSMC", lambda b: SSMC(system, U_MAX, boundary_fraction=b, motion=motion))):
+        out[name] = np.array([simulate(system, build(b), motion).peak_drift * 100 for b in out["betas"]])
     return out

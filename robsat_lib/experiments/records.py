@@ -28,7 +28,7 @@ from ..paper import PAPER, PGA_G
 from ..simulate import simulate
 
 __all__ = ["Reading", "READINGS", "FREE_CHOICES", "QUOTED_PGAS", "G_ALTERNATIVE", "DECIMATED_DT", "TIE_TOL",
-           "free_choices", "neighbours", "record_forensics", "chosen_reading"]
+           "free_choices", "neighbours", "record_forensics", "chosen_reading", "NAMED_READINGS", "record_motion"]
 
 #: El Centro NS PGAs (g) quoted in the literature, from which a factor 0.112 / PGA may have been computed.
 QUOTED_PGAS = (0.3188, 0.348, 0.319)
@@ -288,3 +288,26 @@ def record_forensics(readings: tuple = READINGS) -> dict:
 def chosen_reading() -> Reading:
     """The reading :func:`record_forensics` selects (its ``chosen``); ``ground.PAPER_READING`` holds its kwargs."""
     return record_forensics()["chosen"]
+
+
+#: The readings the example chapter runs every comparison under: ``"paper"`` is the reading the
+#: forensics selects (:data:`robsat_lib.ground.PAPER_READING`), ``"chopra"`` and ``"peer"`` the
+#: physical one of each digitisation (its own peak scaled to 0.112 g).
+NAMED_READINGS = {
+    "paper": Reading(**{k: v for k, v in PAPER_READING.items()}, label="paper's reading (inferred)"),
+    "chopra": Reading("chopra", label="Chopra, own peak to 0.112 g"),
+    "peer": Reading("peer", label="PEER ELC180, own peak to 0.112 g"),
+}
+
+
+def record_motion(record: str = "paper"):
+    """The GroundMotion (m/s²) of a named reading: a key of :data:`NAMED_READINGS`.
+
+    Raises
+    ------
+    ValueError
+        For any other name (the message lists the names).
+    """
+    if record not in NAMED_READINGS:
+        raise ValueError(f"record must be one of {sorted(NAMED_READINGS)}, got {record!r}")
+    return NAMED_READINGS[record].motion()
