@@ -142,7 +142,9 @@ def _free_decay_run(system, law, motion, theta, P, t_end, t_rec, h=1e-3):
     r = simulate(system, law, motion, theta=theta, t_end=t_end, h=h)
     V = lyapunov_values(P, theta, r.x)
     k = int(np.searchsorted(r.t, t_rec))
-    Vr = V[k:]
+    # the step after t_rec still ramps the ground from the record's last sample down to 0
+    # (a record need not end at rest): the free decay starts one step later
+    Vr = V[k + 1:]
     rise = np.max(np.diff(Vr) / np.maximum(Vr[:-1], 1e-300))  # largest relative one-step increase after the record
     return r, V, k, {"peak_drift_cm": r.peak_drift * 100, "peak_acc": r.peak_abs_acc,
                      "V_record_end": float(V[k]), "V_end": float(V[-1]), "V_max_rise_after": float(rise),
