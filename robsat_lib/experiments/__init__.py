@@ -31,7 +31,8 @@ from .certificates import (aqs_lyapunov, energy_lyapunov, largest_upper, multico
                            symmetric_quadratic_radius)
 from .comparison import compare, paper_vs_ours
 from .example import (boundary_sensitivity, example_controllers, fig5_forces, histories, lyapunov_trace, lyapunov_values, monte_carlo,
-                      outside_box, peak_table, pointwise_conditions, table3, table4)
+                      outside_box, peak_table, pointwise_conditions, table3, table4,
+                      TABLE4_THETA_READINGS, table4_readings)
 from .headline import SLICE, SLICE_SEARCH, TABLE1_MUS, headline_numbers
 from .machine import another_machine, current_building, uncontrolled_peaks
 from .records import (DECIMATED_DT, FREE_CHOICES, G_ALTERNATIVE, QUOTED_PGAS, READINGS, TIE_TOL, Reading,

@@ -28,7 +28,8 @@ from ..simulate import simulate
 from ..synthesis import S_matrix
 
 __all__ = ["example_controllers", "peak_table", "table3", "table4", "histories", "fig5_forces", "lyapunov_values",
-           "pointwise_conditions", "monte_carlo", "lyapunov_trace", "outside_box", "boundary_sensitivity"]
+           "pointwise_conditions", "monte_carlo", "lyapunov_trace", "outside_box", "boundary_sensitivity",
+           "TABLE4_THETA_READINGS", "table4_readings"]
 
 
 @cached
@@ -251,3 +252,37 @@ def boundary_sensitivity(betas: tuple = (0.3, 0.1, 0.03, 0.01, 0.003), record: s
                         ("SSMC", lambda b: SSMC(system, U_MAX, boundary_fraction=b, motion=motion))):
         out[name] = np.array([simulate(system, build(b), motion).peak_drift * 100 for b in out["betas"]])
     return out
+
+
+#: Readings of Table 4's "θ_i = ±0.4" tried against its no-control columns: which parameters move, and how.
+TABLE4_THETA_READINGS = {
+    "all six": (1, 1, 1, 1, 1, 1),
+    "stiffness only": (1, 1, 1, 0, 0, 0),
+    "damping only": (0, 0, 0, 1, 1, 1),
+    "stiffness +, damping −": (1, 1, 1, -1, -1, -1),
+    "story 1 only": (1, 0, 0, 1, 0, 0),
+}
+
+
+@cached
+def table4_readings(records: tuple = ("paper", "chopra", "peer")) -> list:
+    """Table 4's no-control columns under every θ reading of :data:`TABLE4_THETA_READINGS` and record.
+
+    θ = ±0.4 times the pattern. Returns rows {"record", "theta reading", "sign" (+1/−1), "peaks"
+    (6,): d1-d3 (cm), a1-a3 (m/s²), "errors" (6,) relative to the paper, "worst" = max |error|}.
+    """
+    from ..paper import PAPER
+    system = machine.current_building()
+    rows = []
+    for record in records:
+        motion = record_motion(record)
+        for name, pattern in TABLE4_THETA_READINGS.items():
+            for sign in (1, -1):
+                th = 0.4 * sign
+                r = simulate(system, None, motion, theta=th * np.asarray(pattern, dtype=float))
+                peaks = np.r_[r.peak_drift * 100, r.peak_abs_acc]
+                p = PAPER["table4"][th]["No control"]
+                err = peaks / np.r_[p["drift_cm"], p["acc"]] - 1
+                rows.append({"record": record, "theta reading": name, "sign": sign, "peaks": peaks,
+                             "errors": err, "worst": float(np.max(np.abs(err)))})
+    return rows

@@ -51,7 +51,9 @@ def design(theta_e: float = THETA_E, Ma=MA_DIAG, lmis: str = PAPER_LMIS, normali
         (exact; NaN unless certified), ``slope`` = δ_max·BᵀP0 (N per unit of state: the slope of
         the saturation function of (16)), ``controller`` (the law (16) with δ = δ_max and
         u_max = U_MAX, a FeedbackLaw; None unless certified with a finite δ_max > 0), ``gain``
-        (its row g: u = −u_max·sat(g·x), 1/unit of state), ``margin``, ``message``, ``repr``.
+        (its row g: u = −u_max·sat(g·x), 1/unit of state), ``margin``, ``message``, ``repr``,
+        ``convexity_violation`` (how far the solver's (15)/(26)/(27) and N_i ⪰ 0 are violated, in the
+        check's scaled coordinates; the check charges it to the margin).
     """
     from ..synthesis import theorem1
     system = machine.current_building()
@@ -68,8 +70,10 @@ def design(theta_e: float = THETA_E, Ma=MA_DIAG, lmis: str = PAPER_LMIS, normali
             out.update(delta_max=0.0, slope=np.zeros(system.n))
         return out
     d = theorem1(system, -te, te, M, lmis=lmis, normalization=normalization, **kw)
+    check = getattr(d.certificate, "check", None)
     out.update(status=d.status, P=None if d.P is None else np.asarray(d.P), margin=d.certificate.margin,
-               message=d.certificate.message, repr=repr(d), delta_max=float(d.delta_max))
+               message=d.certificate.message, repr=repr(d), delta_max=float(d.delta_max),
+               convexity_violation=float("nan") if check is None else float(check.convexity_violation))
     if d.status == "certified" and np.isfinite(d.delta_max):
         out["slope"] = d.gain()
         if d.delta_max > 0:
