@@ -46,3 +46,15 @@ def test_paper_design_is_certified_and_its_law_respects_the_force_limit_and_deca
     # the brace is in story 1: there the control reduces the peak at every vertex (by 3 % or more);
     # the upper stories can come out slightly worse at some vertices (not a guarantee of Theorem 1)
     assert np.all(mc["drift_cm"][:, 0] < 0.99 * mc["drift_cm_free"][:, 0])
+
+
+def test_reduction_ratios_divide_by_the_uncontrolled_peaks_of_each_table():
+    paper = {"No control": {"drift_cm": [2.0], "acc": [4.0]}, "A": {"drift_cm": [1.0], "acc": [1.0]}}
+    ours = {"No control": {"drift_cm": np.array([4.0]), "acc": np.array([2.0])},
+            "A": {"drift_cm": np.array([1.0]), "acc": np.array([1.0])}}
+    df = ex.reduction_ratios(ours, paper)
+    assert list(df.index) == [("A", 1)]
+    np.testing.assert_allclose(df.loc[("A", 1), ["d/d0 paper", "d/d0 ours", "d/d0 diff"]], [0.5, 0.25, -0.25])
+    np.testing.assert_allclose(df.loc[("A", 1), ["a/a0 paper", "a/a0 ours", "a/a0 diff"]], [0.25, 0.5, 0.25])
+    with pytest.raises(ValueError, match="baseline 'none'"):
+        ex.reduction_ratios(ours, paper, baseline="none")

@@ -29,7 +29,7 @@ from . import certificates, comparison, example, headline, machine, records, the
 from .certificates import (aqs_lyapunov, energy_lyapunov, largest_upper, multiconvexity_formulations,
                            multiconvexity_report, rank_one_factors, search_summary, slice_system,
                            symmetric_quadratic_radius)
-from .comparison import compare, paper_vs_ours
+from .comparison import compare, paper_vs_ours, reduction_ratios
 from .example import (boundary_sensitivity, example_controllers, fig5_forces, histories, lyapunov_trace, lyapunov_values, monte_carlo,
                       outside_box, peak_table, pointwise_conditions, table3, table4,
                       TABLE4_THETA_READINGS, table4_readings)
