@@ -11,7 +11,7 @@ with the state x = [x_1 … x_n, ẋ_1 … ẋ_n] of floor displacements relativ
 ground (m, m/s). All quantities are SI: kg, N/m, N·s/m, N. Also here: the affine Lyapunov
 matrix P(θ) = P0 + Σ θ_i P_i of (6) (:func:`affine_P`), a slice of the parameter space
 (:meth:`AffineSystem.restrict`), and the energy certificate of a shear building
-(:func:`energy_lyapunov`).
+(:func:`energy_lyapunov`, with the ε of :func:`energy_eps`).
 
 See docs/design.md for the pipeline and the numerics.
 """
@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["AffineSystem", "shear_building", "three_story", "paper_building", "check_box", "affine_P",
-           "energy_lyapunov"]
+           "energy_eps", "energy_lyapunov"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -337,32 +337,138 @@ def paper_building() -> AffineSystem:
     return three_story()
 
 
-def energy_lyapunov(system: AffineSystem, eps: float = 1e-3) -> np.ndarray:
-    """P0 … PK of V(x, θ) = xᵀP(θ)x = q̇ᵀMq̇ + qᵀK(θ)q + 2ε qᵀMq̇ for a shear building (q: floor displacements).
+def _damping_floor(system: AffineSystem, lower) -> float:
+    """λ_min(M^{-1/2} C(θ̲) M^{-1/2}) (1/s) for a box with lower bound ``lower``, after validating ``lower``."""
+    lo = np.asarray(lower, dtype=float)
+    if lo.ndim == 0:
+        lo = np.full(system.K, float(lo))
+    if lo.shape != (system.K,):
+        raise ValueError(f"lower must be a scalar or have length {system.K}, got shape {lo.shape}")
+    if not np.all(np.isfinite(lo)):
+        raise ValueError(f"lower contains NaN or inf: {lo}")
+    bad = np.nonzero(lo <= -1.0)[0]
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(f"lower must be > -1 in every coordinate (a stiffness or damping factor 1 + θ must stay "
+                         f"positive); lower[{i}]={lo[i]}")
+    nd = system.n_dof
+    s = 1.0 / np.sqrt(system.masses)
+    C = -np.diag(system.masses) @ system.A(lo)[nd:, nd:]          # C(θ̲), N·s/m
+    lam = float(np.linalg.eigvalsh(0.5 * (C + C.T) * s[:, None] * s[None, :])[0])
+    if not lam > 0:
+        raise ValueError(f"the damping matrix C(lower) must be positive definite (a story without damping has no "
+                         f"energy certificate of this form); lambda_min(M^-1/2 C M^-1/2) = {lam:.3g} 1/s at lower={lo}")
+    return lam
 
-    The mechanical energy (doubled) plus a small cross term. P(θ) is affine in θ (only the stiffness
-    parameters enter, P_i = diag(K_i, 0)), and for 0 < ε small enough it is an affine quadratic
-    Lyapunov function on any box inside θ > −1: A(θ)ᵀP(θ) + P(θ)A(θ) = −[[2εK, εC], [εC, 2(C − εM)]]
-    is then negative definite, and A_iᵀP_i + P_iA_i = 0, so (15) holds with equality.
 
-    Returns
-    -------
-    ndarray, shape (K+1, n, n), physical coordinates.
+def energy_eps(system: AffineSystem, lower) -> float:
+    """The ε (1/s) of :func:`energy_lyapunov` on boxes with lower bound θ̲ = ``lower``.
+
+    ε = ½ λ_min(M^{-1/2} C(θ̲) M^{-1/2}); for equal floor masses m, ½ λ_min(C(θ̲))/m. It depends on
+    the lower bound only (the box's weakest damping), not on the upper bound.
+
+    Parameters
+    ----------
+    system : AffineSystem
+        A shear building (:func:`shear_building`, or a :meth:`~AffineSystem.restrict` of one).
+    lower : float or array_like, shape (K,)
+        θ̲; every entry must be > −1.
 
     Raises
     ------
     ValueError
-        For a system without masses (not a building model) or ε ≤ 0.
+        For a system without masses, a ``lower`` of the wrong shape, NaN or ≤ −1, or a damping matrix
+        C(θ̲) that is not positive definite.
+    """
+    if system.masses is None:
+        raise ValueError("energy_eps needs a building model (AffineSystem with masses)")
+    return 0.5 * _damping_floor(system, lower)
+
+
+def energy_lyapunov(system: AffineSystem, *, lower=None, eps=None, damping_term: bool = True) -> np.ndarray:
+    """P0 … PK of the energy certificate V(x, θ) = xᵀP(θ)x of a shear building, affine in θ as in (6).
+
+    With q the floor displacements (m), q̇ their velocities (m/s), M, K(θ), C(θ) the mass, stiffness
+    and damping matrices (M q̈ = −K(θ)q − C(θ)q̇ for the free building),
+
+        V = q̇ᵀMq̇ + qᵀ(K(θ) + εC(θ))q + 2ε qᵀMq̇,     P(θ) = [[K(θ) + εC(θ), εM], [εM, M]],
+
+    twice the mechanical energy plus two terms weighted by the rate ε (V in J, ε in 1/s). Along the
+    free building, exactly,
+
+        A(θ)ᵀP(θ) + P(θ)A(θ) = −blockdiag(2εK(θ), 2(C(θ) − εM)).
+
+    P(θ) is affine in every θ_i (stiffness parameters enter K, damping parameters εC), and
+    A_iᵀP_i + P_iA_i = 0 for every i, so the multi-convexity condition (15) holds with equality.
+
+    ε rule. When ``eps`` is None, ε = ½ λ_min(M^{-1/2} C(θ̲) M^{-1/2}) (½ λ_min(C(θ̲))/m for equal
+    masses m), from the box's lower bound θ̲ = ``lower``. On a box θ ≥ θ̲ > −1, C(θ) ⪰ C(θ̲) ⪰ 2εM
+    (C is a combination of positive semidefinite story matrices with coefficients c_j(1 + θ)), so
+    C(θ) − εM ⪰ εM ≻ 0 and K(θ) ≻ 0: the derivative is negative definite on the whole box,
+    whatever its upper bound. And P(θ) ≻ 0 ⇔ K + εC − ε²M ≻ 0 (Schur complement of M), which holds
+    because εC − ε²M ⪰ ε²M: positivity never limits this ε. An explicit ``eps`` works on a box
+    exactly when ε < λ_min(M^{-1/2} C(θ̲) M^{-1/2}).
+
+    ``damping_term=False`` builds the plain energy plus cross term P = [[K(θ), εM], [εM, M]]
+    instead (chapter 2's counterexample; needs ``eps``). Its derivative,
+    −[[2εK, εC], [εC, 2(C − εM)]], has the off-diagonal εC(θ): for a fixed ε it fails on long enough
+    boxes (large dampings against small stiffnesses), so ε would have to shrink with the upper bound.
+
+    Parameters
+    ----------
+    system : AffineSystem
+        A shear building (:func:`shear_building`, or a :meth:`~AffineSystem.restrict` of one).
+    lower : float or array_like, shape (K,), optional
+        θ̲ of the box, each entry > −1; sets ε by the rule above. Give ``lower`` or ``eps``, not both.
+    eps : float, optional
+        ε (1/s), > 0, used as given.
+    damping_term : bool
+        Add εC(θ) to the displacement block (default). False: the plain form above.
+
+    Returns
+    -------
+    ndarray, shape (K+1, n, n)
+        P0 … PK in physical coordinates (xᵀPx in J for x = (q, q̇) in m, m/s).
+
+    Raises
+    ------
+    ValueError
+        For a system without masses (not a building model); when neither or both of ``lower``
+        and ``eps`` are given, or ``damping_term=False`` without ``eps``; for ε ≤ 0 or not finite;
+        and as :func:`energy_eps` for a bad ``lower``.
+
+    References
+    ----------
+    Definition 1 and (13)-(15) of Lim, Park & Moon; the model (28)-(29).
     """
     if system.masses is None:
         raise ValueError("energy_lyapunov needs a building model (AffineSystem with masses)")
-    if not eps > 0:
-        raise ValueError(f"eps must be positive, got {eps}")
+    if (lower is None) == (eps is None):
+        raise ValueError("energy_lyapunov needs exactly one of lower (the box's lower bound, which sets eps) "
+                         f"and eps; got lower={lower!r}, eps={eps!r}")
+    if eps is None:
+        if not damping_term:
+            raise ValueError("damping_term=False has no rule for eps: pass eps explicitly")
+        eps = energy_eps(system, lower)
+    else:
+        given = eps
+        try:
+            eps = float(eps)
+        except (TypeError, ValueError):
+            raise ValueError(f"eps must be a positive number (1/s), got {given!r}") from None
+        if not (np.isfinite(eps) and eps > 0):
+            raise ValueError(f"eps must be a positive finite number (1/s), got {given!r}")
     nd = system.n_dof
     M = np.diag(system.masses)
     Z = np.zeros((nd, nd))
-    P0 = np.block([[-M @ system.A0[nd:, :nd], eps * M], [eps * M, M]])
-    Pi = [np.block([[-M @ Ai[nd:, :nd], Z], [Z, Z]]) for Ai in system.A_i]
+    w = eps if damping_term else 0.0
+
+    def disp_block(A):            # K (+ εC) from the rows of q̈ = −M⁻¹Kq − M⁻¹Cq̇, symmetrised
+        X = -M @ (A[nd:, :nd] + w * A[nd:, nd:])
+        return 0.5 * (X + X.T)
+
+    P0 = np.block([[disp_block(system.A0), eps * M], [eps * M, M]])
+    Pi = [np.block([[disp_block(Ai), Z], [Z, Z]]) for Ai in system.A_i]
     return np.array([P0] + Pi)
 
 

@@ -25,6 +25,17 @@ def _inline_quadratic(system, r):
     return prob.status
 
 
+def test_energy_wrappers_pass_every_argument_to_the_building_module():
+    from robsat_lib.building import energy_eps, energy_lyapunov
+    b = ex.current_building()
+    np.testing.assert_array_equal(ex.energy_lyapunov(lower=-0.99), energy_lyapunov(b, lower=-0.99))
+    np.testing.assert_array_equal(ex.energy_lyapunov(b, eps=1e-3, damping_term=False),
+                                  energy_lyapunov(b, eps=1e-3, damping_term=False))
+    assert ex.energy_eps(lower=-0.5) == energy_eps(b, -0.5)
+    with pytest.raises(ValueError, match="lower"):
+        ex.energy_lyapunov(lower=-1.0)
+
+
 def test_symmetric_quadratic_radius_brackets_the_inline_lmi_verdict(tmp_path, monkeypatch):
     monkeypatch.setenv("ROBSAT_CACHE", str(tmp_path))
     out = ex.symmetric_quadratic_radius(params=(0, 3), rtol=0.05)

@@ -57,6 +57,21 @@ def test_checker_rejects_a_hand_made_wrong_certificate(one_story):
     assert check_certificate(one_story, -1e-3, 1e-3, P).margin > 0
 
 
+def test_the_check_certifies_the_energy_certificate_where_its_margin_is_well_above_the_floor(building):
+    """The energy certificate with ε from θ̲ = −0.99 is exact on every [−0.99, θ̄]^6 (tests/test_building.py).
+    The numpy check divides by 2‖A(ω)‖‖P(ω)‖, which grows like θ̄², so it can vouch for it only on short
+    boxes: on θ̄ ≤ 10 its margin is ≥ 2.8e-10, hundreds of times its floor, and there it certifies; from
+    θ̄ = 1e4 on the margin (3e-16 at 1e4) is thousands of times below the floor, and the check must not
+    accept it. Between the two we assert no verdict: that is where the margin meets the floor."""
+    from robsat_lib.building import energy_lyapunov
+    P = energy_lyapunov(building, lower=-0.99)
+    for ub in (1.0, 3.0, 10.0):
+        assert check_certificate(building, -0.99, ub, P).margin > 100 * MARGIN_TOL
+    for ub in (1e4, 1e5):
+        r = check_certificate(building, -0.99, ub, P)
+        assert abs(r.margin) < MARGIN_TOL / 100 and r.convexity_violation == 0.0
+
+
 def test_box_with_unstable_vertex_is_never_certified(one_story):
     # stiffness factor 1 + θ1 = -0.5 < 0 at the lower vertex: A is unstable there
     c = aqs(one_story, [-1.5, -0.1], [0.5, 0.1])

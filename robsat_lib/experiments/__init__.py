@@ -24,7 +24,7 @@ from __future__ import annotations
 from ..cache import cached, clear_cache
 from ..paper import FIG3_THETA, MA_DIAG, PAPER, PGA_G, THETA_E, U_MAX
 from . import certificates, comparison, example, headline, machine, theorem1
-from .certificates import (aqs_lyapunov, energy_lyapunov, largest_upper, multiconvexity_formulations,
+from .certificates import (aqs_lyapunov, energy_eps, energy_lyapunov, largest_upper, multiconvexity_formulations,
                            multiconvexity_report, rank_one_factors, search_summary, slice_system,
                            symmetric_quadratic_radius)
 from .comparison import compare, paper_vs_ours

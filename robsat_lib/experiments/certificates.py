@@ -15,12 +15,12 @@ from __future__ import annotations
 import numpy as np
 
 from . import machine
-from ..building import energy_lyapunov as _energy_lyapunov
+from ..building import energy_eps as _energy_eps, energy_lyapunov as _energy_lyapunov
 from ..cache import cached
 from ..stability import SEARCH_MARGIN
 from ..stability import rank_one_factors  # noqa: F401  (chapter 3 calls ex.rank_one_factors)
 
-__all__ = ["slice_system", "energy_lyapunov", "rank_one_factors", "aqs_lyapunov", "multiconvexity_report",
+__all__ = ["slice_system", "energy_eps", "energy_lyapunov", "rank_one_factors", "aqs_lyapunov", "multiconvexity_report",
            "multiconvexity_formulations", "symmetric_quadratic_radius", "largest_upper", "search_summary"]
 
 
@@ -64,9 +64,21 @@ def slice_system(params=(0, 3)):
     return machine.current_building().restrict(params)
 
 
-def energy_lyapunov(system=None, eps: float = 1e-3) -> np.ndarray:
-    """:func:`robsat_lib.building.energy_lyapunov` (default: the building of Section 5)."""
-    return _energy_lyapunov(machine.current_building() if system is None else system, eps)
+def energy_eps(system=None, *, lower) -> float:
+    """:func:`robsat_lib.building.energy_eps`: ε = ½ λ_min(M^{-1/2} C(θ̲) M^{-1/2}) in 1/s.
+
+    Default system: the building of Section 5.
+    """
+    return _energy_eps(machine.current_building() if system is None else system, lower)
+
+
+def energy_lyapunov(system=None, *, lower=None, eps=None, damping_term: bool = True) -> np.ndarray:
+    """:func:`robsat_lib.building.energy_lyapunov` (default system: the building of Section 5).
+
+    Give the box's lower bound ``lower`` (ε = ½ λ_min(M^{-1/2} C(θ̲) M^{-1/2})) or an explicit ``eps``.
+    """
+    return _energy_lyapunov(machine.current_building() if system is None else system,
+                            lower=lower, eps=eps, damping_term=damping_term)
 
 
 def multiconvexity_report(system, P, rank_rtol: float = 1e-9) -> dict:
