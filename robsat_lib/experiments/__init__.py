@@ -26,13 +26,13 @@ from __future__ import annotations
 from ..cache import cached, clear_cache
 from ..paper import FIG3_THETA, MA_DIAG, PAPER, PGA_G, THETA_E, U_MAX
 from . import certificates, comparison, example, headline, machine, records, theorem1
-from .certificates import (aqs_lyapunov, energy_lyapunov, largest_upper, multiconvexity_formulations,
+from .certificates import (aqs_lyapunov, energy_eps, energy_lyapunov, largest_upper, multiconvexity_formulations,
                            multiconvexity_report, rank_one_factors, search_summary, slice_system,
                            symmetric_quadratic_radius)
 from .comparison import compare, paper_vs_ours, reduction_ratios
-from .example import (boundary_sensitivity, example_controllers, fig5_forces, histories, lyapunov_trace, lyapunov_values, monte_carlo,
-                      outside_box, peak_table, pointwise_conditions, table3, table4,
-                      TABLE4_THETA_READINGS, table4_readings)
+from .example import (TABLE4_THETA_READINGS, boundary_sensitivity, example_controllers, fig5_forces, histories,
+                      lyapunov_trace, lyapunov_values, monte_carlo, outside_box, peak_table, pointwise_conditions,
+                      table3, table4, table4_readings)
 from .headline import SLICE, SLICE_SEARCH, TABLE1_MUS, headline_numbers
 from .machine import another_machine, current_building, uncontrolled_peaks
 from .records import (DECIMATED_DT, FREE_CHOICES, G_ALTERNATIVE, QUOTED_PGAS, READINGS, TIE_TOL, Reading,
