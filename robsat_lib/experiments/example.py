@@ -146,9 +146,11 @@ def _free_decay_run(system, law, motion, theta, P, t_end, t_rec, h=1e-3):
     # the step after t_rec still ramps the ground from the record's last sample down to 0
     # (a record need not end at rest): the free decay starts one step later
     Vr = V[k + 1:]
-    rise = np.max(np.diff(Vr) / np.maximum(Vr[:-1], 1e-300))  # largest relative one-step increase after the record
+    steps = np.diff(Vr)
+    rise = np.max(steps / np.maximum(Vr[:-1], 1e-300))  # largest relative one-step increase after the record
     return r, V, k, {"peak_drift_cm": r.peak_drift * 100, "peak_acc": r.peak_abs_acc,
                      "V_record_end": float(V[k]), "V_end": float(V[-1]), "V_max_rise_after": float(rise),
+                     "V_rises_after": int(np.sum(steps > 0)),
                      "x_end": float(np.max(np.abs(r.x[-1]))), "x_record_end": float(np.max(np.abs(r.x[k])))}
 
 
@@ -165,7 +167,8 @@ def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = THETA_E, re
     Returns a dict of arrays over samples: ``theta`` (S, K), ``is_vertex`` (S,), ``drift_cm`` and
     ``drift_cm_free`` (S, 3) peaks with / without control, ``acc``, ``acc_free`` (S, 3),
     ``V_record_end``, ``V_end``, ``V_max_rise_after`` (largest relative one-step increase of V
-    after the record; ≤ 0 means V decreased at every step), ``x_record_end``, ``x_end``
+    after the record; ≤ 0 means V decreased at every step), ``V_rises_after`` (how many steps
+    after the record V rose), ``x_record_end``, ``x_end``
     (max |state| at the record's end and at the end of the free decay), plus ``t_record``, ``t_end``.
     """
     from tqdm.auto import tqdm
@@ -211,7 +214,7 @@ def lyapunov_trace(theta=FIG3_THETA, theta_e: float = THETA_E, record: str = "pa
 
 
 @cached
-def outside_box(thetas: tuple = ((-0.8,) * 6, (1.5,) * 6), theta_e: float = THETA_E, record: str = "paper",
+def outside_box(thetas: tuple = ((-0.8,) * 6, (0.8,) * 6, (1.5,) * 6), theta_e: float = THETA_E, record: str = "paper",
                 extra: float = 20.0) -> dict:
     """What the certificate does not cover: θ outside |θ_i| ≤ θ_e.
 
