@@ -29,5 +29,8 @@ __all__ += ["Certificate", "quadratic_stability", "aqs", "check_certificate", "l
             "LMIProblem", "get_problem", "Theorem1Design", "theorem1", "delta_max", "gain_scheduled_law",
             "delta_max_table", "bounds_table", "PAPER_MA"]
 
+from .limits import DriftBound, SaturatedSearch, noncausal_drift_bound, best_saturated_feedback  # noqa: E402
+__all__ += ["DriftBound", "SaturatedSearch", "noncausal_drift_bound", "best_saturated_feedback"]
+
 from . import lab  # noqa: E402  (the interactive lab; ipywidgets is imported only when a Lab is built)
 __all__ += ["lab"]

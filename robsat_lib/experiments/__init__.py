@@ -12,7 +12,8 @@ numbers the book prints:
 - :mod:`.certificates` — slices, certificates and box searches (chapters 2-4);
 - :mod:`.theorem1` — the design, Tables 1-2, Fig. 4 (chapter 5);
 - :mod:`.example` — the controllers, Tables 3-4, Figs. 2-3 and 5, robust stability (chapter 6);
-- :mod:`.headline` — :func:`headline_numbers`, every number the book prints, as printed.
+- :mod:`.headline` — :func:`headline_numbers`, every number the book prints, as printed;
+- :mod:`.limits` — every controller between the non-causal limit and the best saturated law (:func:`drift_limits`).
 
 The notebooks call them as ``from robsat_lib import experiments as ex; ex.<name>``: every public
 name of the modules is re-exported here.
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 from ..cache import cached, clear_cache
 from ..paper import FIG3_THETA, MA_DIAG, PAPER, PGA_G, THETA_E, U_MAX
-from . import certificates, comparison, example, headline, machine, theorem1
+from . import certificates, comparison, example, headline, limits, machine, theorem1
 from .certificates import (aqs_lyapunov, energy_lyapunov, largest_upper, multiconvexity_formulations,
                            multiconvexity_report, rank_one_factors, search_summary, slice_system,
                            symmetric_quadratic_radius)
@@ -31,6 +32,7 @@ from .comparison import compare, paper_vs_ours
 from .example import (example_controllers, fig5_forces, histories, lyapunov_trace, lyapunov_values, monte_carlo,
                       outside_box, peak_table, pointwise_conditions, table3, table4)
 from .headline import SLICE, SLICE_SEARCH, TABLE1_MUS, headline_numbers
+from .limits import LIMIT_CONTROLLERS, drift_limits, limits_table, reading_key
 from .machine import another_machine, current_building, uncontrolled_peaks
 from .theorem1 import design, fig4_curve, paper_design, table1_bounds, table2_delta, table2_radius
 
@@ -38,4 +40,4 @@ _building = current_building  # the name before the split into a package; use cu
 
 __all__ = ["cached", "clear_cache", "FIG3_THETA", "MA_DIAG", "PAPER", "PGA_G", "THETA_E", "U_MAX",
            *machine.__all__, *comparison.__all__, *certificates.__all__, *theorem1.__all__, *example.__all__,
-           *headline.__all__]
+           *headline.__all__, *limits.__all__]
