@@ -100,7 +100,18 @@ def drift_limits(reading="chopra", story: int = 0, theta=0.0, s: int = 100, refi
         (the all-sample non-causal optimum lies in it, m), ``bound_rounds``; ``best_gain`` (n,),
         ``best_start_peaks`` {start: m}, ``best_evaluations``; ``lp`` {"t" (s), "u" (N),
         "d1" (m)}: the non-causal force and the drift it produces; ``seconds`` {"controllers",
-        "bound", "best_sat"} (wall time of this run).
+        "bound", "best_sat"} (wall time of the run that filled the cache).
+
+    Notes
+    -----
+    What survives another machine (:func:`~robsat_lib.experiments.another_machine`): the LP bound
+    and the controllers' peaks do not move in the sixth digit. ``best_sat`` does: the search's
+    path (thousands of comparisons between nearly equal peaks) changes with the last digits of
+    the data, and with them the law it ends on; a 1e-10 change of the building moved the ratio in
+    the second decimal on Chopra's record. Every value it returns is the peak of a law that
+    exists, so it is an upper limit on the best saturated law wherever it is computed; print it
+    as such (e.g. rounded up, with the spread over seeds), and assert only the orderings
+    bound ≤ best_sat ≤ each saturated start.
     """
     theta = float(theta) if np.ndim(theta) == 0 else tuple(float(v) for v in np.ravel(theta))
     _PROGRESS[0] = bool(progress)          # not an argument of the cached function: it changes no result
