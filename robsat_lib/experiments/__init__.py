@@ -14,6 +14,7 @@ numbers the book prints:
 - :mod:`.example` — the controllers, Tables 3-4, Figs. 2-3 and 5, robust stability (chapter 6);
 - :mod:`.records` — which El Centro reading the paper used: :func:`record_forensics`,
   :func:`chosen_reading` (chapter 6);
+- :mod:`.limits` — every controller between the non-causal limit and the best saturated law (:func:`drift_limits`);
 - :mod:`.headline` — :func:`headline_numbers`, every number the book prints, as printed.
 
 The notebooks call them as ``from robsat_lib import experiments as ex; ex.<name>``: every public
@@ -25,7 +26,7 @@ from __future__ import annotations
 
 from ..cache import cached, clear_cache
 from ..paper import FIG3_THETA, MA_DIAG, PAPER, PGA_G, THETA_E, U_MAX
-from . import certificates, comparison, example, headline, machine, records, theorem1
+from . import certificates, comparison, example, headline, limits, machine, records, theorem1
 from .certificates import (aqs_lyapunov, energy_eps, energy_lyapunov, largest_upper, multiconvexity_formulations,
                            multiconvexity_report, rank_one_factors, search_summary, slice_system,
                            symmetric_quadratic_radius)
@@ -34,6 +35,7 @@ from .example import (TABLE4_THETA_READINGS, boundary_sensitivity, example_contr
                       lyapunov_trace, lyapunov_values, monte_carlo, outside_box, peak_table, pointwise_conditions,
                       table3, table4, table4_readings)
 from .headline import SLICE, SLICE_SEARCH, TABLE1_MUS, headline_numbers
+from .limits import LIMIT_CONTROLLERS, drift_limits, limits_table, reading_key
 from .machine import another_machine, current_building, uncontrolled_peaks
 from .records import (DECIMATED_DT, FREE_CHOICES, G_ALTERNATIVE, QUOTED_PGAS, READINGS, TIE_TOL, Reading,
                       NAMED_READINGS, chosen_reading, free_choices, neighbours, record_forensics,
@@ -44,4 +46,4 @@ _building = current_building  # the name before the split into a package; use cu
 
 __all__ = ["cached", "clear_cache", "FIG3_THETA", "MA_DIAG", "PAPER", "PGA_G", "THETA_E", "U_MAX",
            *machine.__all__, *comparison.__all__, *certificates.__all__, *theorem1.__all__, *example.__all__,
-           *headline.__all__, *records.__all__]
+           *headline.__all__, *records.__all__, *limits.__all__]
