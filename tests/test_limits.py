@@ -203,3 +203,19 @@ def test_drift_limits_orders_every_controller_between_the_limits(tmp_path):
         assert r["ratio"][name] == pytest.approx(peak / r["free"], rel=1e-12)
     for name in ("LQR", "MBBC", "SSMC", "Proposed"):        # the saturated laws were starts of the search
         assert r["best_sat"] <= r["controllers"][name], name
+
+
+def test_each_saturated_witness_lies_between_the_noncausal_limit_and_no_control():
+    from robsat_lib import experiments as ex
+    from robsat_lib.ground import GroundMotion
+    system = ex.current_building()
+    for reading in ex.WITNESS_GAINS:
+        w = ex.saturated_witness(reading)
+        m = ex.record_motion(reading)
+        # the first 15 s decide a lower limit for the whole run (causality): cheap and still a bound
+        k = int(round(15.0 / m.dt)) + 1
+        b = lim.noncausal_drift_bound(system, GroundMotion(m.ag[:k], m.dt, "first 15 s"))
+        assert b.status == "optimal"
+        assert b.bound <= w["peak"] < w["free"]
+    with pytest.raises(ValueError, match="reading must be one of"):
+        ex.saturated_witness("nowhere")

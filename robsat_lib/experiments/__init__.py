@@ -35,7 +35,7 @@ from .example import (TABLE4_THETA_READINGS, boundary_sensitivity, example_contr
                       lyapunov_trace, lyapunov_values, monte_carlo, outside_box, peak_table, pointwise_conditions,
                       table3, table4, table4_readings)
 from .headline import SLICE, SLICE_SEARCH, TABLE1_MUS, headline_numbers
-from .limits import LIMIT_CONTROLLERS, drift_limits, limits_table, reading_key
+from .limits import LIMIT_CONTROLLERS, WITNESS_GAINS, drift_limits, limits_table, reading_key, saturated_witness
 from .machine import another_machine, current_building, uncontrolled_peaks
 from .records import (DECIMATED_DT, FREE_CHOICES, G_ALTERNATIVE, QUOTED_PGAS, READINGS, TIE_TOL, Reading,
                       NAMED_READINGS, chosen_reading, free_choices, neighbours, record_forensics,

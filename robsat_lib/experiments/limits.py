@@ -26,9 +26,20 @@ from ..ground import GroundMotion, el_centro
 from ..paper import PGA_G, U_MAX
 from ..simulate import simulate
 
-__all__ = ["reading_key", "drift_limits", "limits_table", "LIMIT_CONTROLLERS"]
+__all__ = ["reading_key", "drift_limits", "limits_table", "LIMIT_CONTROLLERS", "WITNESS_GAINS", "saturated_witness"]
 
 LIMIT_CONTROLLERS = ("LQR", "suboptimal bang-bang", "MBBC", "SSMC", "Proposed")
+
+#: One saturated law u = −700·sat(g·x) per named reading, g (1/m for displacements, s/m for
+#: velocities) to four digits: the law :func:`drift_limits`'s search ended on (seed 0) on the machine
+#: that wrote the book. The search's last digits depend on the machine (see :func:`drift_limits`),
+#: a fixed law's peak does not, so the book prints the peak of this *witness* — a law that
+#: exists — and checks that the search on the reader's machine lands near it.
+WITNESS_GAINS = {
+    "paper": (-841.7, 762.8, 556.9, 440.2, 566.2, -579.0),
+    "chopra": (-23250.0, 2538.0, 11970.0, 597.7, -36.45, -43.13),
+    "peer": (1915.0, -1096.0, 220.2, 25.8, 166.3, 197.1),
+}
 
 
 def reading_key(reading) -> tuple:
@@ -163,6 +174,27 @@ def _drift_limits(key, story, theta, s, refine, search, duration):
             "best_evaluations": best.evaluations,
             "lp": {"t": bound.t, "u": bound.u, "d1": bound.drift},
             "seconds": {"controllers": t_cc, "bound": bound.seconds, "best_sat": best.seconds}}
+
+
+def saturated_witness(reading: str = "paper", story: int = 0) -> dict:
+    """The witness law of :data:`WITNESS_GAINS` for a named reading, simulated (h = 1 ms, nominal building).
+
+    Returns {"law" (FeedbackLaw), "gain" (n,), "peak" (m, story ``story``), "free" (m), "ratio"}.
+
+    Raises
+    ------
+    ValueError
+        For a reading without a witness (the message lists those with one).
+    """
+    from ..controllers import FeedbackLaw
+    if reading not in WITNESS_GAINS:
+        raise ValueError(f"reading must be one of {sorted(WITNESS_GAINS)}, got {reading!r}")
+    system = machine.current_building()
+    motion = _motion(reading_key(reading), None)
+    law = FeedbackLaw(np.array(WITNESS_GAINS[reading]), U_MAX, "sat", f"saturated witness ({reading})")
+    peak = float(simulate(system, law, motion).peak_drift[story])
+    free = float(simulate(system, None, motion).peak_drift[story])
+    return {"law": law, "gain": np.asarray(law.gain), "peak": peak, "free": free, "ratio": peak / free}
 
 
 def limits_table(readings=("chopra", "peer"), **kwargs) -> dict:
