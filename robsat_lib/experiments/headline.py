@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from .certificates import largest_upper, symmetric_quadratic_radius
 from .example import table3, table4
+from .limits import WITNESS_GAINS, saturated_witness
+from .records import record_forensics
 from .theorem1 import paper_design, table1_bounds
 
 __all__ = ["headline_numbers", "TABLE1_MUS", "SLICE", "SLICE_SEARCH"]
@@ -36,8 +38,11 @@ def headline_numbers(table1_mus: tuple = TABLE1_MUS, tables34: bool = True) -> d
     table1_mus : tuple of float
         The μ_a of the Table 1 rows to include (keys ``t1_mu<μ_a>``).
     tables34 : bool
-        Include the peaks of Tables 3 and 4 (keys ``t3_<controller>_d<story>`` in cm and
-        ``t3_<controller>_a<story>`` in m/s²; ``t4p_…`` for θ_i = +0.4, ``t4m_…`` for −0.4).
+        Include the peaks of Tables 3 and 4 under the paper's reading of the record (keys
+        ``t3_<controller>_d<story>`` in cm and ``t3_<controller>_a<story>`` in m/s²; ``t4p_…`` for
+        θ_i = +0.4, ``t4m_…`` for −0.4), the reading the forensics chooses and its worst error
+        (``forensics_choice``, ``forensics_worst`` in %), and the story-1 drift ratio of each
+        saturated witness (``witness_<reading>``).
 
     Returns
     -------
@@ -52,6 +57,11 @@ def headline_numbers(table1_mus: tuple = TABLE1_MUS, tables34: bool = True) -> d
     out["qs_radius"] = format_bound(symmetric_quadratic_radius()["reported"])
     out["design_delta_max"] = format_significant(paper_design()["delta_max"], 3)
     if tables34:
+        fx = record_forensics()
+        out["forensics_choice"] = fx["chosen"].label
+        out["forensics_worst"] = f"{100 * next(r for r in fx['rows'] if r['selected'])['criterion']:.1f}"
+        for reading in WITNESS_GAINS:
+            out[f"witness_{reading}"] = f"{saturated_witness(reading)['ratio']:.2f}"
         key = lambda name: name.lower().replace(" ", "")
         for prefix, table in (("t3", table3()), ("t4p", table4()[0.4]), ("t4m", table4()[-0.4])):
             for name, peaks in table.items():
