@@ -45,8 +45,8 @@ WITNESS_GAINS = {
 def reading_key(reading) -> tuple:
     """A reading of the record as a sorted tuple of (keyword, value) pairs for :func:`el_centro`.
 
-    ``reading`` may be a name of :data:`~robsat_lib.experiments.records.NAMED_READINGS` ("paper",
-    "chopra", "peer") or of a record ("peer-ew", …: own peak at the paper's 0.112 g), a dict of
+    ``reading`` may be ``"paper"`` (:data:`robsat_lib.ground.PAPER_READING`), a record name
+    ("chopra", "peer", …: own peak at the paper's 0.112 g, as in ``NAMED_READINGS``), a dict of
     el_centro keywords, or a tuple of (keyword, value) pairs. ``pga_g`` defaults to the paper's.
 
     Raises
@@ -55,9 +55,9 @@ def reading_key(reading) -> tuple:
         When ``reading`` is none of these.
     """
     if isinstance(reading, str):
-        from .records import NAMED_READINGS
-        # a named reading of chapter 6 ("paper", "chopra", "peer") or any other record name
-        items = dict(NAMED_READINGS[reading].kwargs) if reading in NAMED_READINGS else {"record": reading}
+        from ..ground import PAPER_READING
+        # "paper" is chapter 6's inferred reading; any other name is a record at its own peak
+        items = dict(PAPER_READING) if reading == "paper" else {"record": reading}
     elif isinstance(reading, dict):
         items = dict(reading)
     else:
