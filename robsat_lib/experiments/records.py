@@ -294,7 +294,7 @@ def chosen_reading() -> Reading:
 #: forensics selects (:data:`robsat_lib.ground.PAPER_READING`), ``"chopra"`` and ``"peer"`` the
 #: physical one of each digitisation (its own peak scaled to 0.112 g).
 NAMED_READINGS = {
-    "paper": Reading(**{k: v for k, v in PAPER_READING.items()}, label="paper's reading (inferred)"),
+    "paper": Reading(**PAPER_READING, label="paper's reading (inferred)"),
     "chopra": Reading("chopra", label="Chopra, own peak to 0.112 g"),
     "peer": Reading("peer", label="PEER ELC180, own peak to 0.112 g"),
 }
