@@ -85,15 +85,16 @@ test: $(STAMP)
 		--ignore=tests/test_browser.py --ignore=tests/test_browser_lab.py
 
 # The lab chapter in JupyterLab on localhost; the URL it prints carries the access token.
+# Extra flags for JupyterLab, e.g. `make lab LAB_ARGS=--allow-root` inside a container run as root.
+LAB_ARGS ?=
 lab: $(STAMP)
-	$(VENV)/bin/jupyter lab book/lab.ipynb --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=$(CURDIR)
+	$(VENV)/bin/jupyter lab book/lab.ipynb --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=$(CURDIR) $(LAB_ARGS)
 
-# The lab as a stand-alone page (code hidden) for a class: http://127.0.0.1:$(VOILA_PORT)/.
-# To serve a room, run e.g. `make voila VOILA_IP=0.0.0.0` on a trusted network.
+# The lab as a stand-alone page (code hidden) for one person: http://127.0.0.1:$(VOILA_PORT)/.
+# Voilà has no authentication: it stays on 127.0.0.1 (reach it from elsewhere through an SSH tunnel).
 VOILA_PORT ?= 8866
-VOILA_IP   ?= 127.0.0.1
 voila: $(STAMP)
-	$(VENV)/bin/voila book/lab.ipynb --no-browser --port=$(VOILA_PORT) --Voila.ip=$(VOILA_IP)
+	$(VENV)/bin/voila book/lab.ipynb --no-browser --port=$(VOILA_PORT) --Voila.ip=127.0.0.1
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
