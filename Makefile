@@ -19,7 +19,7 @@ LOCK_FLAGS := --generate-hashes --allow-unsafe --strip-extras --extra book --ext
 	--no-emit-index-url --no-emit-find-links --no-emit-trusted-host
 LOCK_ARGS ?=
 
-.PHONY: book test unit notebooks browser lab voila bench clean vendor chromium lock
+.PHONY: book test unit notebooks browser lab voila classroom bench clean vendor chromium lock
 
 # (Re)create the virtual environment when the lock or pyproject.toml changes: the exact
 # versions of the lock (hashes checked), then robsat_lib itself, editable, without
@@ -95,6 +95,20 @@ lab: $(STAMP)
 VOILA_PORT ?= 8866
 voila: $(STAMP)
 	$(VENV)/bin/voila book/lab.ipynb --no-browser --port=$(VOILA_PORT) --Voila.ip=127.0.0.1
+
+# A JupyterHub for a class (classroom/jupyterhub_config.py: the settings a lecturer changes are
+# at its top): students sign up, the lecturer authorises them at /hub/authorize, and each gets a
+# server opening on the lab. JupyterHub, its authenticator and idle culler come from
+# classroom/requirements.txt, the proxy from npm (classroom/package.json).
+CLASSROOM_STAMP := $(VENV)/.classroom-stamp
+$(CLASSROOM_STAMP): $(STAMP) classroom/requirements.txt
+	$(PY) -m pip install -q -r classroom/requirements.txt
+	touch $@
+classroom/node_modules/.bin/configurable-http-proxy: classroom/package.json classroom/package-lock.json
+	cd classroom && npm ci --no-audit --no-fund
+	touch $@
+classroom: $(CLASSROOM_STAMP) classroom/node_modules/.bin/configurable-http-proxy
+	cd classroom && ../$(VENV)/bin/jupyterhub -f jupyterhub_config.py
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
