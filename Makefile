@@ -90,11 +90,15 @@ LAB_ARGS ?=
 lab: $(STAMP)
 	$(VENV)/bin/jupyter lab book/lab.ipynb --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=$(CURDIR) $(LAB_ARGS)
 
-# The lab as a stand-alone page (code hidden) for one person: http://127.0.0.1:$(VOILA_PORT)/.
-# Voilà has no authentication: it stays on 127.0.0.1 (reach it from elsewhere through an SSH tunnel).
+# The lab alone (classroom/lab_app.ipynb: no demo cells, no twin) as a page for one person:
+# http://127.0.0.1:$(VOILA_PORT)/. Two kernels are kept pre-heated (the page opens on a kernel
+# that has already built the lab) and idle kernels are culled after 10 min. Voilà has no
+# authentication: it stays on 127.0.0.1 (reach it from elsewhere through an SSH tunnel).
 VOILA_PORT ?= 8866
 voila: $(STAMP)
-	$(VENV)/bin/voila book/lab.ipynb --no-browser --port=$(VOILA_PORT) --Voila.ip=127.0.0.1
+	$(VENV)/bin/voila classroom/lab_app.ipynb --no-browser --port=$(VOILA_PORT) --Voila.ip=127.0.0.1 \
+		--preheat_kernel=True --pool_size=2 \
+		--MappingKernelManager.cull_idle_timeout=600 --MappingKernelManager.cull_interval=60
 
 # A JupyterHub for a class (classroom/jupyterhub_config.py: the settings a lecturer changes are
 # at its top): students sign up, the lecturer authorises them at /hub/authorize, and each gets a
