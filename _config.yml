@@ -17,6 +17,9 @@ parse:
 
 bibtex_bibfiles: [references.bib]
 
+html:
+  favicon: _static/favicon.png  # drawn by scripts/favicon.py
+
 sphinx:
   extra_extensions: [sphinx_proof, sphinx_exercise]  # sphinxcontrib.bibtex: added by Jupyter Book since bibtex_bibfiles is set
   local_extensions:

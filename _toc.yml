@@ -16,5 +16,6 @@ parts:
       - file: book/lab
   - caption: Back matter
     chapters:
+      - file: book/glossary  # the terms the chapters link with {term}
       - file: book/design  # docs/design.md, the design notes of the repository
       - file: book/references
