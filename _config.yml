@@ -20,6 +20,17 @@ bibtex_bibfiles: [references.bib]
 html:
   favicon: _static/favicon.png  # drawn by scripts/favicon.py
 
+# Launch buttons on each notebook page: off while the URLs are empty. For a class, set
+# jupyterhub_url to the hub (e.g. the one `make classroom` starts) or binderhub_url to a
+# BinderHub (binder/ holds the environment), and add `repository: url:` (where the
+# repository is served from), which the buttons need.
+launch_buttons:
+  notebook_interface: jupyterlab
+  jupyterhub_url: ""
+  binderhub_url: ""
+  colab_url: ""
+  thebe: false
+
 sphinx:
   extra_extensions: [sphinx_proof, sphinx_exercise]  # sphinxcontrib.bibtex: added by Jupyter Book since bibtex_bibfiles is set
   local_extensions:
