@@ -124,8 +124,8 @@ def draw_saturation(delta, u_max: float = 700.0, *, labels=None, s_max=None, ax=
     ax.axvline(0, color="k", lw=0.5)
     for level in (u, -u):
         ax.axhline(level, color="0.4", lw=0.8, ls=":")
-    ax.text(-s_max, u, f" +u_max = {_fmt(u)} N", va="bottom", ha="left", fontsize=8, color="0.3")
-    ax.text(s_max, -u, f"−u_max = −{_fmt(u)} N ", va="top", ha="right", fontsize=8, color="0.3")
+    ax.text(-s_max, 1.06 * u, f" +u_max = {_fmt(u)} N", va="bottom", ha="left", fontsize=8, color="0.3")
+    ax.text(s_max, -1.06 * u, f"−u_max = −{_fmt(u)} N ", va="top", ha="right", fontsize=8, color="0.3")
     ax.set_xlim(-s_max, s_max)
     ax.set_ylim(-1.35 * u, 1.35 * u)
     ax.set(xlabel="s = BᵀP₀x", ylabel="force u (N)", title="u = −sat(δ s): the linear zone |s| ≤ u_max/δ shaded")
