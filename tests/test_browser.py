@@ -370,3 +370,91 @@ def move_first_plotly_slider(page) -> tuple[str, str]:
 def test_plotly_slider_changes_the_figure(visits, name):
     before, after = move_first_plotly_slider(visits(name).page)
     assert after != before, f"{name}: moving the first plotly slider did not change the trace data"
+
+
+# --------------------------------------------------------------------------- readability
+
+# MyST source text that means a role or a directive was not parsed. Code blocks and inline
+# code are left out of the text searched (a page may *show* MyST syntax in code).
+RAW_MYST = ("{glue:", "{glue}`", "{cite}`", "{cite:", "{term}`", "{ref}`", "{numref}`", "{eq}`",
+            "{math}`", "```{", ":::{", "{margin}", "{exercise}", "{solution}", "{prf:", "{figure}")
+
+_PROSE_TEXT = """() => {
+    const root = document.querySelector('article') || document.querySelector('main');
+    if (!root) return '';
+    const copy = root.cloneNode(true);
+    copy.querySelectorAll('pre, code, .highlight, script, style, .cell_input').forEach(e => e.remove());
+    return copy.textContent;
+}"""
+
+# Every display equation and every inline formula must fit its block: MathJax's rendered
+# formula (mjx-math) may not reach past the left or right edge of the nearest block ancestor
+# of the math element, and a display element may not have content scrolled out of sight.
+_MATH_OVERFLOW = """() => {
+    const block = el => {
+        let b = el.parentElement;
+        while (b && getComputedStyle(b).display.startsWith('inline')) b = b.parentElement;
+        return b;
+    };
+    const bad = [];
+    document.querySelectorAll('main .math, main mjx-container[display="true"]').forEach(el => {
+        const formula = el.querySelector('mjx-math') || el;
+        const r = formula.getBoundingClientRect();
+        if (r.width === 0) return;                         // not rendered (hidden dropdown etc.)
+        const box = (getComputedStyle(el).display.startsWith('inline') ? block(el) : el);
+        const c = box ? box.getBoundingClientRect() : null;
+        const scrolled = el.scrollWidth > el.clientWidth + 1 && el.clientWidth > 0;
+        if (scrolled || (c && (r.right > c.right + 1 || r.left < c.left - 1))) {
+            bad.push(`${Math.round(r.width)} px formula in a ${c ? Math.round(c.width) : '?'} px block: `
+                     + (el.textContent || '').trim().slice(0, 60));
+        }
+    });
+    return [...new Set(bad)];
+}"""
+
+# A printed output, a table or a code line wider than the column is clipped (or hidden behind a
+# scroll bar): the output area and every <pre> inside it must fit. Interactive figures (plotly,
+# widgets) size themselves and are left out.
+_OUTPUT_OVERFLOW = """() => {
+    const bad = [];
+    document.querySelectorAll('main .cell_output').forEach(out => {
+        if (out.querySelector('.plotly-graph-div, .jupyter-widgets, .widget-subarea')) return;
+        [out, ...out.querySelectorAll('pre, .output, table')].forEach(el => {
+            if (el.clientWidth > 0 && el.scrollWidth > el.clientWidth + 1) {
+                bad.push(`${el.scrollWidth} px of content in ${el.clientWidth} px: `
+                         + (el.textContent || '').trim().split('\\n')[0].slice(0, 60));
+            }
+        });
+    });
+    return [...new Set(bad)];
+}"""
+
+# Every figure present: each image of the content loaded with a real size (a broken or
+# missing PNG has naturalWidth 0), lazy images included (scrolled into view first).
+_IMAGES = """async () => {
+    const imgs = Array.from(document.querySelectorAll('main img'));
+    for (const i of imgs) {
+        i.loading = 'eager';
+        if (!i.complete) await new Promise(ok => { i.onload = i.onerror = ok; setTimeout(ok, 5000); });
+    }
+    return imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.getAttribute('src'));
+}"""
+
+
+def readability_problems(page) -> list[str]:
+    """What on one opened page a reader could not read: raw MyST, clipped math, clipped
+    outputs, missing figures ([] if nothing)."""
+    problems = []
+    prose = page.evaluate(_PROSE_TEXT)
+    problems += [f"unrendered MyST {raw!r} in the prose" for raw in RAW_MYST if raw in prose]
+    problems += [f"math wider than its container: {m}" for m in page.evaluate(_MATH_OVERFLOW)]
+    problems += [f"output wider than its area: {m}" for m in page.evaluate(_OUTPUT_OVERFLOW)]
+    problems += [f"figure missing (image not loaded): {src}" for src in page.evaluate(_IMAGES)]
+    return problems
+
+
+@pytest.mark.parametrize("name", PAGES)
+def test_page_is_readable(visits, name):
+    """No raw MyST, no math or output wider than the column, every figure loaded."""
+    problems = readability_problems(visits(name).page)
+    assert not problems, f"{name}:\n  " + "\n  ".join(problems)
