@@ -16,5 +16,6 @@ parts:
       - file: book/lab
   - caption: Back matter
     chapters:
+      - file: book/summary
       - file: book/design  # docs/design.md, the design notes of the repository
       - file: book/references
