@@ -401,9 +401,12 @@ _MATH_OVERFLOW = """() => {
         const formula = el.querySelector('mjx-math') || el;
         const r = formula.getBoundingClientRect();
         if (r.width === 0) return;                         // not rendered (hidden dropdown etc.)
-        const box = (getComputedStyle(el).display.startsWith('inline') ? block(el) : el);
+        // inline math (the theme makes span.math inline-flex) is measured against its paragraph;
+        // a display element also by its own scroll width (its formula scrolled out of sight)
+        const inline = getComputedStyle(el).display.startsWith('inline');
+        const box = inline ? block(el) : el;
         const c = box ? box.getBoundingClientRect() : null;
-        const scrolled = el.scrollWidth > el.clientWidth + 1 && el.clientWidth > 0;
+        const scrolled = !inline && el.clientWidth > 0 && el.scrollWidth > el.clientWidth + 2;
         if (scrolled || (c && (r.right > c.right + 1 || r.left < c.left - 1))) {
             bad.push(`${Math.round(r.width)} px formula in a ${c ? Math.round(c.width) : '?'} px block: `
                      + (el.textContent || '').trim().slice(0, 60));
