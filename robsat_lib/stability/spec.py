@@ -134,7 +134,8 @@ class LMIFormulation:
             return None, Certificate(status=Status.INFEASIBLE, P=None, margin=float("nan"),
                                      solver="eigenvalue pre-check", solve_time=time.perf_counter() - t0,
                                      method=method, lower=lo, upper=up,
-                                     message=f"A(ω) is not Hurwitz at the vertex ω={V[bad]}: no P can exist")
+                                     message=("A(ω) is not Hurwitz at the vertex ω = ("
+                                              + ", ".join(f"{v:+g}" for v in V[bad]) + "): no P can exist."))
         Mt = self.sc.to_scaled(M, time=True)
         if self.with_Ma:
             # strictness of (19)/(25): L + M̃_a ⪯ −ε‖M̃_a‖I; solved for M̃_a/‖M̃_a‖ and scaled back
