@@ -8,7 +8,11 @@ aborts every request to any other host.  For each page it checks that
 - MathJax typeset every equation (one ``mjx-container`` per math element, no ``mjx-merror``);
 - every image loaded, every plotly figure drew its SVG and every saved widget was rendered;
 - no cell output is an error or a traceback, and no script raised;
-- nothing outside 127.0.0.1 was requested and no local file was missing.
+- nothing outside 127.0.0.1 was requested and no local file was missing;
+- and (``test_page_is_readable``) that a reader can read it: no unparsed MyST in the prose
+  (``{glue:``, ``{cite}``, ``{term}``, a ```` ```{ ```` fence, ...), no formula wider than its block
+  (display math also not scrolled), no cell output (or ``<pre>``/table inside one) wider than its
+  area, and every image of the content loaded with a natural width.
 
 A full-page screenshot of each page goes to ``_build/screenshots/``.
 
