@@ -16,6 +16,7 @@ parts:
       - file: book/lab
   - caption: Back matter
     chapters:
+      - file: book/summary  # what the paper claims, what we reproduce, why they differ
       - file: book/glossary  # the terms the chapters link with {term}
       - file: book/design  # docs/design.md, the design notes of the repository
       - file: book/references
