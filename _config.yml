@@ -4,7 +4,7 @@ title: Robust saturation control of an uncertain building
 author: The robsat book team
 copyright: "2026"
 only_build_toc_files: true  # everything not listed in _toc.yml is ignored, not warned about
-exclude_patterns: [_build, .venv, node_modules, README.md, robsat_lib, tests, benchmarks, scripts, .ci, .pytest_cache, .hypothesis, "**.ipynb_checkpoints"]
+exclude_patterns: [_build, .venv, .venv-lock, node_modules, classroom, binder, README.md, robsat_lib, tests, benchmarks, scripts, .ci, .pytest_cache, .hypothesis, "**.ipynb_checkpoints"]
 
 execute:
   execute_notebooks: cache  # notebooks are stored without outputs; re-run only those that changed
