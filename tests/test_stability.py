@@ -248,3 +248,144 @@ def test_an_almost_certificate_of_infeasibility_does_not_refute_a_feasible_box()
     s = ex.slice_system((0, 3))
     c = aqs(s, -0.999, 1000.0, relax=False)
     assert c.status != "infeasible", c.message
+
+
+# ----------------------------------------------------------------------------- reused Clarabel solvers
+def _same_certificate(a, b):
+    """Everything but the timings, compared exactly."""
+    def same(x, y):
+        return (x is None and y is None) or (x is not None and y is not None and np.array_equal(x, y, equal_nan=True))
+    return (a.status == b.status and a.message == b.message and same(a.P, b.P) and same(a.N, b.N)
+            and np.array_equal([a.margin, a.objective], [b.margin, b.objective], equal_nan=True))
+
+
+@pytest.mark.parametrize("structure, boxes, extra", [
+    # Theorem 1 with the paper's M_a: the re-solve of the lab and of the benchmark
+    (dict(relax=False, with_Ma=True), [(-0.4, 0.4, "paper"), (-0.3, 0.35, "paper"), (-0.2, 0.2, "paper")], {}),
+    # a Farkas certificate (z mapped back through the scaling) between two certificates
+    (dict(quadratic=True), [(-0.05, 0.05, None), (-0.01, 0.01, None), (-0.2, 0.2, None)], {}),
+    # every step of the ladder runs (max_iter stops each early): three solvers, each reused
+    (dict(relax=False, with_Ma=True), [(-0.4, 0.4, "paper"), (-0.3, 0.35, "paper")], {"max_iter": 4}),
+    # N_i ⪰ 0 and the radius's second-order cone
+    (dict(relax=True, normalization="radius"), [(-0.5, 0.5, None), (-0.3, 0.6, None)], {}),
+])
+def test_a_reused_solver_gives_what_a_new_solver_gives_bit_for_bit(building, structure, boxes, extra):
+    """A Clarabel solver updated with a box's data returns exactly what a new one returns, whatever
+    it solved before (its own equilibration would carry over from the first data: it is off, and
+    the scaling is computed from each box's data); the first box is solved again at the end."""
+    from robsat_lib.paper import MA
+    from robsat_lib.stability import get_problem
+    prob = get_problem(building, **structure)
+    assert prob.reusable(extra)
+    first = None
+    for lo, up, Ma in boxes + boxes[:1]:
+        M = np.diag(MA) if Ma == "paper" else None
+        kept = prob.solve(lo, up, M, **extra)
+        new = prob.solve(lo, up, M, reuse=False, **extra)
+        assert _same_certificate(kept, new), (lo, up, kept.message, new.message)
+        first = kept if first is None else first
+    assert _same_certificate(first, kept)
+    assert prob.kept_solvers >= 1
+
+
+def test_reuse_does_not_change_the_verdicts_or_the_margins_of_the_benchmark_boxes(building):
+    """The benchmark's Theorem 1 boxes: certified, with the margin and δ_max a new solver gives."""
+    from robsat_lib import theorem1, PAPER_MA
+    for e in (0.4, 0.385, 0.37):
+        kept = theorem1(building, -e, e, PAPER_MA)
+        new = theorem1(building, -e, e, PAPER_MA, reuse=False)
+        assert kept.status == new.status == "certified"
+        assert kept.certificate.margin == new.certificate.margin and kept.delta_max == new.delta_max
+        assert check_certificate(building, -e, e, kept.P, Ma=PAPER_MA).margin == kept.certificate.margin
+
+
+def test_a_structure_clarabel_can_split_falls_back_to_a_new_solver_each_time(building):
+    """N_i = λ_i I leaves entries of the (26) blocks empty, so Clarabel's chordal decomposition may
+    split them and then refuses data updates: such a structure keeps no solver, and still certifies."""
+    from robsat_lib.stability import get_problem
+    prob = get_problem(building, relax="scalar")
+    assert not prob.psd_blocks_dense and not prob.reusable()
+    for e in (0.5, 0.4):
+        c = prob.solve(-e, e)
+        assert c.status == "certified", c.message
+        assert check_certificate(building, -e, e, c.P, c.N).margin > MARGIN_TOL
+    assert prob.kept_solvers == 0
+
+
+def test_asking_for_clarabels_own_equilibration_falls_back_to_a_new_solver(building):
+    from robsat_lib.stability import get_problem, solver_settings
+    prob = get_problem(building, relax=False, positivity="all")
+    with solver_settings(equilibrate_enable=True):
+        assert not prob.reusable()
+        c = prob.solve(-0.3, 0.3)
+    assert c.status == "certified", c.message
+    assert prob.kept_solvers == 0
+    assert prob.reusable() and prob.solve(-0.3, 0.3).status == "certified" and prob.kept_solvers == 1
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.lists(st.floats(-0.99, 2.0), min_size=12, max_size=12), st.sampled_from(["none", "full", "radius", "quadratic"]))
+def test_every_box_fits_the_structures_sparsity_pattern(bounds, kind):
+    """The pattern a reused solver is built on holds every box's nonzeros (boxes with a bound at 0
+    included: their zeros stay explicit), so an update never meets an entry it has no place for."""
+    from robsat_lib.stability import get_problem
+    s = three_story()
+    lo = np.minimum(bounds[:6], bounds[6:])
+    up = np.maximum(bounds[:6], bounds[6:]) + 1e-3
+    lo[0] = 0.0                                  # a zero coordinate on every vertex
+    kw = {"none": dict(relax=False), "full": dict(relax=True), "radius": dict(relax=False, normalization="radius"),
+          "quadratic": dict(quadratic=True)}[kind]
+    prob = get_problem(s, **kw)
+    try:
+        A, b, cones = prob.conic_data(lo, up)
+    except ValueError:                           # a vertex that is not Hurwitz: nothing to assemble
+        return
+    pat = prob.pattern
+    outside = np.ones(A.size, dtype=bool)
+    outside[pat.flat] = False
+    assert not np.any(A.ravel()[outside])
+    np.testing.assert_array_equal(pat.csc(pat.values(A)).toarray(), A)
+
+
+def test_the_pattern_refuses_a_matrix_with_an_entry_outside_it(building):
+    from robsat_lib.stability import get_problem
+    prob = get_problem(building, quadratic=True)
+    A, b, cones = prob.conic_data(-0.01, 0.01)
+    hole = np.setdiff1d(np.arange(A.size), prob.pattern.flat)[0]
+    A.ravel()[hole] = 1.0
+    with pytest.raises(ValueError, match="outside the structural pattern"):
+        prob.pattern.values(A)
+
+
+def test_the_equilibration_balances_rows_and_columns_and_keeps_each_cone_a_cone(building):
+    """Ruiz scaling narrows the spread of the rows' and columns' largest |entries| of
+    diag(e)·A·diag(d) (the radius normalisation's cone rows span five decades here), and scales
+    each PSD or second-order block by one number (else s ∈ K would not map to s̄ ∈ K)."""
+    from robsat_lib.stability import get_problem
+    from robsat_lib.stability.driver import equilibrate
+    prob = get_problem(building, relax=False, normalization="radius")
+    A, b, cones = prob.conic_data(-0.4, 0.4)
+    d, e = equilibrate(prob.pattern.values(A), prob.pattern, cones)
+
+    def spread(M, axis):
+        m = np.abs(M).max(axis=axis)
+        return m.max() / m[m > 0].min()
+    S = A * e[:, None] * d[None, :]
+    assert spread(S, 0) < spread(A, 0) / 10 and spread(S, 1) < spread(A, 1) / 10
+    off = 0
+    for kind, dim in cones:
+        if kind != "nonneg":
+            assert np.ptp(e[off:off + dim]) <= 1e-12 * e[off]
+        off += dim
+    assert any(kind == "soc" for kind, _ in cones)
+
+
+def test_concurrent_solves_of_one_structure_agree(building):
+    """Two threads solving at once: one updates the kept solver, the other builds its own."""
+    from concurrent.futures import ThreadPoolExecutor
+    from robsat_lib.stability import get_problem
+    prob = get_problem(building, relax=False, normalization="min_norm")
+    ref = prob.solve(-0.3, 0.3, reuse=False)
+    with ThreadPoolExecutor(2) as pool:
+        out = list(pool.map(lambda _: prob.solve(-0.3, 0.3), range(2)))
+    assert all(_same_certificate(ref, c) for c in out)

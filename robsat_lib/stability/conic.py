@@ -6,7 +6,9 @@ b = svec F_0, A = −[svec F_k]. Everything that does not depend on the box (the
 Ã_iᵀE_k + E_kÃ_i, the multi-convexity rows, the norm of the radius normalisation) is computed
 once in :class:`ConicForm`; the rows of a box only contract these with the vertex coordinates.
 For rank-one A_i, (15) is eliminated as the equalities P_i u = α_i v, α_i ≥ 0
-(:func:`rank_one_reduction`).
+(:func:`rank_one_reduction`). The vertex rows are precomputed in the solver's variables y, so a box
+costs one matrix product; their structural nonzeros (:class:`SparsePattern`) are the same for every
+box, which is what lets the driver update a Clarabel solver in place instead of building a new one.
 See docs/design.md for the pipeline and the numerics.
 """
 from __future__ import annotations
@@ -20,7 +22,7 @@ import scipy.linalg as sla
 from .checker import rank_one_factors
 from .spec import LMIFormulation
 
-__all__ = ["SvecLayout", "svec_layout", "rank_one_reduction", "ConicForm"]
+__all__ = ["SvecLayout", "svec_layout", "rank_one_reduction", "SparsePattern", "ConicForm"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,6 +113,83 @@ def rank_one_reduction(layout: SvecLayout, Ai, nx: int):
     return T, alpha
 
 
+@dataclass(frozen=True, eq=False)
+class SparsePattern:
+    """The structural nonzeros of a structure's constraint matrix A (nrows, ny), in CSC order.
+
+    Structural means "nonzero for some box": the same for every box and M_a, so a Clarabel solver
+    built for one box can take another box's values (:meth:`values`) in place. An entry that a
+    particular box happens to make zero is kept as an explicit zero.
+
+    Attributes
+    ----------
+    shape : (nrows, ny)
+    indptr, indices : CSC column pointers and row indices, shapes (ny + 1,), (nnz,)
+    cols : ndarray (nnz,)       column of each entry
+    flat : ndarray (nnz,)       index of each entry in the C-ordered dense matrix
+    row_order : ndarray (nnz,)  the entries sorted by row (then column)
+    row_starts : ndarray (nrows,)  where each row starts in ``row_order``
+    """
+
+    shape: tuple
+    indptr: np.ndarray
+    indices: np.ndarray
+    cols: np.ndarray
+    flat: np.ndarray
+    row_order: np.ndarray
+    row_starts: np.ndarray
+
+    @classmethod
+    def from_mask(cls, mask) -> "SparsePattern":
+        """The pattern of a boolean (nrows, ny) mask of structural nonzeros."""
+        mask = np.asarray(mask, dtype=bool)
+        nrows, ny = mask.shape
+        cols, rows = np.nonzero(mask.T)                  # column-major: CSC order
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=ny))])
+        order = np.lexsort((cols, rows))                 # by row, then column
+        starts = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=nrows))[:-1]])
+        return cls((nrows, ny), indptr, rows, cols, rows * ny + cols, order, starts)
+
+    @property
+    def nnz(self) -> int:
+        return self.indices.size
+
+    def values(self, A) -> np.ndarray:
+        """The entries of the dense (nrows, ny) matrix ``A`` at the pattern, in CSC order.
+
+        Raises ValueError if ``A`` has a nonzero outside the pattern (a structure the pattern
+        was not built for).
+        """
+        A = np.ascontiguousarray(A, dtype=float)
+        if A.shape != self.shape:
+            raise ValueError(f"A must have shape {self.shape}, got {A.shape}")
+        v = A.ravel()[self.flat]
+        if np.count_nonzero(A) > np.count_nonzero(v):
+            raise ValueError("A has nonzeros outside the structural pattern")
+        return v
+
+    def csc(self, values):
+        """A scipy CSC matrix with this pattern and ``values`` (nnz,), explicit zeros kept."""
+        import scipy.sparse as sp
+        return sp.csc_matrix((values, self.indices, self.indptr), shape=self.shape)
+
+    def col_max(self, v) -> np.ndarray:
+        """max |v| over each column's entries (0 for an empty column), shape (ny,)."""
+        return _segment_max(np.abs(v), self.indptr[:-1], self.shape[1])
+
+    def row_max(self, v) -> np.ndarray:
+        """max |v| over each row's entries (0 for an empty row), shape (nrows,)."""
+        return _segment_max(np.abs(v)[self.row_order], self.row_starts, self.shape[0])
+
+
+def _segment_max(v, starts, count):
+    out = np.zeros(count)
+    if v.size:
+        nonempty = np.diff(np.append(starts, v.size)) > 0
+        out[nonempty] = np.maximum.reduceat(v, starts[nonempty])
+    return out
+
+
 def static_rows(form: "ConicForm"):
     """Rows that do not depend on the box: (15)/(26), (27), λ ≥ 0, the radius cone. (A, b, cones) lists."""
     K, m, sc, L = form.system.K, form.m, form.sc, form.layout
@@ -187,6 +266,72 @@ class ConicForm(LMIFormulation):
         elif self.normalization in ("radius", "min_norm"):
             q[-1] = 1.0
         self.q = self.to_y(q[None])[0]
+        self._precompute_rows()
+
+    def _precompute_rows(self):
+        """The box-independent tensors of the vertex and positivity rows, in y, and the pattern.
+
+        Vertex v's rows are Σ_t c_t(ω_v) G_t with c_t = ω_vi·ω_vj for the pairs (i ≤ j) of the
+        affine P(ω)ᵀÃ(ω) + … (ω_v0 = 1), or ω_vi² for the relaxation's N_i / λ_i; G_t (m, ny)
+        is already multiplied by T, so a box costs one (nV, nt) × (nt, m·ny) product.
+        """
+        K, m, nx, nP = self.system.K, self.m, self.nx, self.nP
+        AEt = np.swapaxes(self.AE, 1, 2)                        # (K+1, m rows, m basis)
+        terms, pairs = [], []
+        if self.quadratic:
+            for i in range(K + 1):
+                G = np.zeros((m, nx)); G[:, :m] = AEt[i]
+                terms.append(G); pairs.append((i, 0))
+        else:
+            for i in range(K + 1):
+                for j in range(i, K + 1):                        # ω_i ω_j (Ã_iᵀP̃_j + …) + (i ↔ j)
+                    G = np.zeros((m, nx)); G[:, self.block(j)] += AEt[i]
+                    if i != j:
+                        G[:, self.block(i)] += AEt[j]
+                    terms.append(G); pairs.append((i, j))
+        self._pairs = np.array(pairs)
+        self._n_square = 0
+        if self.relax_mode == "full":                            # ω_i² Ñ_i
+            for i in range(K):
+                G = np.zeros((m, nx)); G[:, self.block(nP + i)] = self.Esv.T
+                terms.append(G)
+            self._n_square = K
+        elif self.relax_mode == "scalar":                        # ω_i² λ_i I
+            for i in range(K):
+                G = np.zeros((m, nx)); G[:, (nP + self.nN) * m + i] = self.Isv
+                terms.append(G)
+            self._n_square = K
+        G = self.to_y(np.concatenate(terms)).reshape(len(terms), m, self.ny)
+        self._vertex_G = G.reshape(len(terms), m * self.ny)
+        pos = np.zeros((nP, m, nx))
+        for j in range(nP):                                      # s = P̃(ω_v) = Σ_j ω_vj P̃_j
+            pos[j][:, self.block(j)] = -self.Esv.T
+        pos = self.to_y(pos.reshape(nP * m, nx)).reshape(nP, m, self.ny)
+        self._pos_G = pos.reshape(nP, m * self.ny)
+        sA, sb, sc_ = self.static
+        self._static_A = np.vstack(sA) if sA else np.zeros((0, self.ny))
+        self._static_b = np.concatenate(sb) if sb else np.zeros(0)
+        self._static_cones = list(sc_)
+        # the structural nonzeros: every vertex block shares one pattern, every positivity block another
+        npos = self.nV if self.positivity == "all" else 1
+        mask = np.vstack([np.tile(np.any(G != 0, axis=0), (self.nV, 1)), np.tile(np.any(pos != 0, axis=0), (npos, 1)),
+                          self._static_A != 0])
+        self.pattern = SparsePattern.from_mask(mask)
+        # Clarabel can split a PSD cone whose entries are not all present (chordal decomposition),
+        # and then refuses data updates; a block with every row present cannot be split
+        nz_rows = np.any(mask, axis=1)
+        off, dense = 0, True
+        for kind, dim in self.cones:
+            if kind == "psd" and not np.all(nz_rows[off:off + dim]):
+                dense = False
+            off += dim
+        self.psd_blocks_dense = dense
+
+    @property
+    def cones(self) -> list:
+        """The cones of every box, in row order: ("psd" | "nonneg" | "soc", dimension)."""
+        npos = self.nV if self.positivity == "all" else 1
+        return [("psd", self.m)] * (self.nV + npos) + list(self.static[2])
 
     @property
     def uses_rank_one_reduction(self) -> bool:
@@ -221,32 +366,21 @@ class ConicForm(LMIFormulation):
         return self.assemble(ctx.V, self.vertex_constants(ctx), ctx.cscale)
 
     def assemble(self, V, Cv, cscale=1.0):
-        """(A, b, cones) for vertices V (nV, K) and constant parts Cv (nV, n, n) of the vertex LMIs."""
-        K, m, nV, L = self.system.K, self.m, V.shape[0], self.layout
+        """(A, b, cones) for vertices V (nV, K) and constant parts Cv (nV, n, n) of the vertex LMIs.
+
+        ``A`` is dense, shape (nrows, ny), with its nonzeros inside :attr:`pattern`.
+        """
+        nV, m, ny = V.shape[0], self.m, self.ny
         W = np.concatenate([np.ones((nV, 1)), V], axis=1)                  # (nV, K+1): 1, ω_1 … ω_K
-        # L_v(P̃_j) = ω_vj Σ_i ω_vi (Ã_iᵀE + EÃ_i): the vertex's Ã(ω)ᵀE + EÃ(ω), times ω_vj
-        AEv = np.einsum("vi,ikr->vkr", W, self.AE)                          # (nV, m basis, m rows)
-        Av = np.zeros((nV, m, self.nx))
-        if self.quadratic:
-            Av[:, :, :m] = np.swapaxes(AEv, 1, 2)
-        else:
-            Av[:, :, :self.nP * m] = np.einsum("vj,vkr->vrjk", W, AEv).reshape(nV, m, self.nP * m)
-        if self.relax_mode == "full":
-            Av[:, :, self.nP * m:(self.nP + K) * m] = np.einsum("vi,kr->vrik", V ** 2, self.Esv).reshape(nV, m, K * m)
-        elif self.relax_mode == "scalar":
-            Av[:, :, (self.nP + self.nN) * m:(self.nP + self.nN) * m + K] = (V ** 2)[:, None, :] * self.Isv[None, :, None]
-        A = [Av.reshape(nV * m, self.nx)]                                   # s = −C − L(x) ⪰ 0
-        b = [(-L.svec(Cv)).reshape(-1)]
-        cones = [("psd", m)] * nV
-        pos = range(nV) if self.positivity == "all" else range(1)
-        for v in pos:                                                       # s = P̃(ω_v) ⪰ 0
-            Ap = np.zeros((m, self.nx))
-            for j in range(self.nP):
-                Ap[:, self.block(j)] = -W[v, j] * self.Esv.T
-            A.append(Ap); b.append(np.zeros(m)); cones.append(("psd", m))
-        sA, sb, sc_ = self.static
-        return (np.vstack([self.to_y(np.vstack(A))] + sA), np.concatenate(b + [x / cscale for x in sb]),
-                cones + sc_)
+        coef = W[:, self._pairs[:, 0]] * W[:, self._pairs[:, 1]]
+        if self._n_square:
+            coef = np.concatenate([coef, V ** 2], axis=1)
+        Av = (coef @ self._vertex_G).reshape(nV * m, ny)                   # s = −C − L(x) ⪰ 0
+        Wp = W[:, :self.nP] if self.positivity == "all" else W[:1, :self.nP]
+        Ap = (Wp @ self._pos_G).reshape(-1, ny)                            # s = P̃(ω_v) ⪰ 0
+        A = np.vstack([Av, Ap, self._static_A])
+        b = np.concatenate([(-self.layout.svec(Cv)).reshape(-1), np.zeros(Ap.shape[0]), self._static_b / cscale])
+        return A, b, self.cones
 
     def matrices(self, y, cscale):
         """(P, N) in physical coordinates from the solver's variables y (P of shape (n, n) if quadratic)."""

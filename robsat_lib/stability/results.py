@@ -90,11 +90,15 @@ class Certificate:
     message : str
         Why the status is what it is.
     solver_time : float
-        The solver's own reported solve time (s), NaN if unavailable.
+        Wall-clock time inside the solver's solve call(s) (s), setup excluded; NaN if unavailable.
     check : CheckResult or None
         The numpy check of the returned point.
     objective : float
         The normalisation's objective in physical units (NaN if none).
+    setup_time : float
+        Wall-clock time spent preparing the solver (s): assembling and scaling the conic data and
+        building a Clarabel solver or updating a reused one, over every step of the settings
+        ladder tried; NaN if unavailable.
     """
 
     status: Status
@@ -110,6 +114,7 @@ class Certificate:
     solver_time: float = float("nan")
     check: CheckResult | None = field(default=None, repr=False)
     objective: float = float("nan")
+    setup_time: float = field(default=float("nan"), repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "status", Status(self.status))
