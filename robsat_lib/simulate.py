@@ -127,17 +127,23 @@ def discretize(A: np.ndarray, B: np.ndarray, E: np.ndarray, h: float):
     return _discretize_cached(A.tobytes(), B.tobytes(), E.tobytes(), A.shape[0], float(h))
 
 
-@njit(cache=True)
-def _kernel(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, X, U):  # pragma: no cover - compiled
-    n = Phi.shape[0]
+@njit(cache=True, inline="always")
+def _run(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, Cd, Ca, Da, X, U, Dr, Aa, n, nd):  # pragma: no cover
+    """Steps x and, in the same pass, stores u, the drifts Cd·x and the accelerations Ca·x + Da·u.
+
+    n, nd are the state and story counts, passed in so that a caller with constants gets loops
+    the compiler unrolls. Returns the number of rows filled when the next state leaves ±1e6
+    (the run stops there), else -1.
+    """
     N = ag.size
-    x = x0.copy()
+    x = np.empty(n)
     xn = np.empty(n)
+    for i in range(n):
+        x[i] = x0[i]
     for k in range(N):
-        for i in range(n):
-            X[k, i] = x[i]
         s = 0.0
         for i in range(n):
+            X[k, i] = x[i]
             s += gain[i] * x[i]
         if law == 1:
             if s > 1.0:
@@ -154,6 +160,7 @@ def _kernel(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, X, U):  # pragma: no
         elif u < -u_max:
             u = -u_max
         U[k] = u
+        _outputs_row(x, u, Cd, Ca, Da, Dr, Aa, k, n, nd)
         if k == N - 1:
             break
         a0 = ag[k]
@@ -171,6 +178,39 @@ def _kernel(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, X, U):  # pragma: no
         for i in range(n):
             x[i] = xn[i]
     return -1
+
+
+@njit(cache=True)
+def _kernel(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, Cd, Ca, Da, X, U, Dr, Aa):  # pragma: no cover
+    """:func:`_run` for any n."""
+    return _run(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, Cd, Ca, Da, X, U, Dr, Aa, Phi.shape[0], Cd.shape[0])
+
+
+@njit(cache=True)
+def _kernel_6_3(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, Cd, Ca, Da, X, U, Dr, Aa):  # pragma: no cover
+    """:func:`_run` for the three-story building (n = 6, 3 stories): unrolled loops, ~1.7x faster,
+    the same arithmetic in the same order (so the same bits)."""
+    return _run(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, Cd, Ca, Da, X, U, Dr, Aa, 6, 3)
+
+
+@njit(cache=True, inline="always")
+def _outputs_row(x, u, Cd, Ca, Da, Dr, Aa, k, n, nd):  # pragma: no cover - compiled
+    # the sums in the order of X @ C.T + outer(U, D): the products first, then D·u
+    for j in range(nd):
+        dr = 0.0
+        aa = 0.0
+        for i in range(n):
+            dr += Cd[j, i] * x[i]
+            aa += Ca[j, i] * x[i]
+        Dr[k, j] = dr
+        Aa[k, j] = aa + Da[j] * u
+
+
+@njit(cache=True)
+def _outputs(X, U, Cd, Ca, Da, Dr, Aa):  # pragma: no cover - compiled
+    """Drifts and accelerations of a stored run (the callable path), as the kernel computes them."""
+    for k in range(X.shape[0]):
+        _outputs_row(X[k], U[k], Cd, Ca, Da, Dr, Aa, k, X.shape[1], Cd.shape[0])
 
 
 def _python_loop(Phi, Gu, G0, G1, ag, controller, u_max, x0, X, U):
@@ -303,8 +343,16 @@ def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None,
     t, ag = _resample(motion, h, t_end)
     A = system.A(th)
     Phi, Gu, G0, G1 = discretize(A, system.B, system.E, h)
-    X = np.empty((t.size, n))
-    U = np.empty(t.size)
+    Cd = np.ascontiguousarray(system.drift_matrix(), dtype=float)
+    try:
+        Ca, Da = system.abs_acc_matrices(th)
+        outputs_error = None
+    except ValueError as exc:             # not a building: raised after the run, as before
+        Ca, Da, outputs_error = np.zeros_like(Cd), np.zeros(Cd.shape[0]), exc
+    # every array the Response returns, filled in the run's own pass (no N-row temporaries)
+    N, nd = t.size, Cd.shape[0]
+    X, U = np.empty((N, n)), np.empty(N)
+    drift, abs_acc = np.empty((N, nd)), np.empty((N, nd))
     spec = controller_law(controller, u_max)
     if spec is None:
         stop = _python_loop(Phi, Gu, G0, G1, ag, controller, u_max, x0, X, U)
@@ -314,7 +362,8 @@ def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None,
             gain = np.zeros(n)
         if gain.shape != (n,) or not np.all(np.isfinite(gain)):
             raise ValueError(f"controller gain must be a finite vector of length {n}, got {gain}")
-        stop = _kernel(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, X, U)
+        kernel = _kernel_6_3 if (n, nd) == (6, 3) else _kernel
+        stop = kernel(Phi, Gu, G0, G1, ag, gain, u_c, u_max, law, x0, Cd, Ca, Da, X, U, drift, abs_acc)
 
     diverged = stop >= 0
     if diverged:
@@ -323,11 +372,11 @@ def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None,
         if on_divergence == "raise":
             raise RuntimeError(msg)
         warnings.warn(msg, DivergenceWarning, stacklevel=2)
-        t, X, U = t[:stop], X[:stop], U[:stop]
-
-    C, D = system.abs_acc_matrices(th)
-    abs_acc = X @ C.T + np.outer(U, D)
-    drift = X @ system.drift_matrix().T
+        t, X, U, drift, abs_acc = t[:stop], X[:stop], U[:stop], drift[:stop], abs_acc[:stop]
+    if outputs_error is not None:
+        raise outputs_error
+    if spec is None:                      # the callable's loop stored x and u only
+        _outputs(X, U, Cd, Ca, Da, drift, abs_acc)
     name = getattr(controller, "name", None) or ("no control" if controller is None else type(controller).__name__)
     label = f"{name}, theta={'nominal' if not th.any() else np.round(th, 3).tolist()}, {motion.name}"
     return Response(t, X, U, drift, abs_acc, diverged, label, th)

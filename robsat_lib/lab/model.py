@@ -17,6 +17,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+try:  # numba is a dependency (the simulator's kernel); without it the loop runs as plain Python
+    from numba import njit
+except ImportError:  # pragma: no cover
+    def njit(*args, **kwargs):
+        return (lambda f: f) if not (args and callable(args[0])) else args[0]
+
 from ..paper import PGA_G, U_MAX
 from ..building import AffineSystem
 from ..controllers import FeedbackLaw
@@ -118,19 +124,39 @@ def simulate_run(system, controller, motion, theta, u_max=None, h=1e-3) -> Run:
     """
     T = motion.duration
     r = simulate(system, controller, motion, theta=theta, u_max=u_max, h=h, t_end=T + FREE_DECAY)
-    during = r.t <= T + 1e-9
     stride = max(1, int(round(PLOT_STEP / h)))
     sl = slice(None, None, stride)
-    xn = np.max(np.abs(r.x[:, :system.n_dof]), axis=1)
-    last = r.t >= r.t[-1] - 1.0
-    peak = float(np.max(xn)) if xn.size else 0.0
-    decay = float(np.max(xn[last]) / peak) if peak > 0 and np.any(last) else 0.0
     top = min(3, system.n_dof) - 1     # the lab plots story 1's drift and the top floor's (≤ 3rd) acceleration
+    # rows during the record (t ≤ T) and in the last second (t is increasing, and a run has ≥ 1 row)
+    during = int(np.searchsorted(r.t, T + 1e-9, side="right"))
+    last = int(np.searchsorted(r.t, r.t[-1] - 1.0, side="left"))
+    pd, pa, pf, peak, tail = _peaks(r.x, r.drift, r.abs_acc, r.u, system.n_dof, during, last)
+    decay = float(tail / peak) if peak > 0 else 0.0
     return Run(t=r.t[sl].copy(), drift1=100 * r.drift[sl, 0], acc3=r.abs_acc[sl, top].copy(), force=r.u[sl].copy(),
-               peak_drift_cm=100 * np.max(np.abs(r.drift[during]), axis=0),
-               peak_acc=np.max(np.abs(r.abs_acc[during]), axis=0),
-               peak_force=float(np.max(np.abs(r.u))) if r.u.size else 0.0,
-               diverged=bool(r.diverged), decay=decay)
+               peak_drift_cm=100 * pd, peak_acc=pa, peak_force=float(pf), diverged=bool(r.diverged), decay=decay)
+
+
+@njit(cache=True)
+def _peaks(x, drift, acc, u, n_dof, during, last):  # pragma: no cover - compiled
+    """One pass over a run: max |drift| and max |acc| per story over the first ``during`` rows,
+    max |u|, and max over the rows of max_i<n_dof |x_i|, overall and from row ``last`` on.
+    (A maximum of absolute values is exact, so this is what numpy's reductions give.)"""
+    nd = drift.shape[1]
+    pd, pa = np.zeros(nd), np.zeros(nd)
+    pf, peak, tail = 0.0, 0.0, 0.0
+    for k in range(x.shape[0]):
+        if k < during:
+            for j in range(nd):
+                pd[j] = max(pd[j], abs(drift[k, j]))
+                pa[j] = max(pa[j], abs(acc[k, j]))
+        pf = max(pf, abs(u[k]))
+        m = 0.0
+        for i in range(n_dof):
+            m = max(m, abs(x[k, i]))
+        peak = max(peak, m)
+        if k >= last:
+            tail = max(tail, m)
+    return pd, pa, pf, peak, tail
 
 
 class _LRU(OrderedDict):

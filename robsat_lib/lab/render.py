@@ -84,9 +84,13 @@ def svg_panels(t, panels, width=760, panel_h=170, stale_note="") -> str:
             y = np.asarray(y, float)
             ok = np.isfinite(y)
             pts = np.column_stack([xs[:y.size][ok[:xs.size]], ypix(np.clip(y[ok], lo, hi))])
-            path = "M" + (("L%.1f,%.1f" * len(pts)) % tuple(pts.ravel().tolist()))[1:] if len(pts) else ""
-            out.append(f'<path d="{path}" fill="none" stroke="{_COLORS.get(name, "#000")}" stroke-width="1.1" '
-                       f'stroke-dasharray="{_DASH.get(name, "")}" data-series="{html.escape(name)}"/>')
+            # coordinates in tenths of a pixel, as integers (scale(0.1) below): the 0.1 px of "%.1f"
+            # at less than half the formatting time, which is most of a redraw
+            tenths = np.rint(pts * 10).astype(np.int64).ravel().tolist()
+            path = "M" + (("L%d,%d" * len(pts)) % tuple(tenths))[1:] if len(pts) else ""
+            dash = ",".join(str(10 * int(v)) for v in _DASH.get(name, "").split(",") if v)
+            out.append(f'<path d="{path}" transform="scale(0.1)" fill="none" stroke="{_COLORS.get(name, "#000")}" '
+                       f'stroke-width="11" stroke-dasharray="{dash}" data-series="{html.escape(name)}"/>')
     ticks, _ = _nice_ticks(tmin, tmax, 8)
     yb = top + len(panels) * panel_h + (len(panels) - 1) * gap
     for tv in ticks:
