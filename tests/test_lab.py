@@ -302,3 +302,39 @@ def test_the_twin_script_is_package_data():
     from importlib import resources
     js = resources.files("robsat_lib.lab").joinpath("twin.js").read_text(encoding="utf-8")
     assert "plotly_sliderchange" in js and "%(data)s" in js
+
+
+def test_a_runs_peaks_are_the_maxima_of_its_response():
+    """simulate_run reduces a run in one pass: its peaks must be numpy's maxima of the same
+    Response (during the record for drift and acceleration, over the whole run for the force),
+    and its decay ratio the last second's max|x_story| over the run's; a run that diverges too."""
+    import warnings
+    motion = rs.el_centro()
+    for theta, law in ((np.full(6, 0.2), FeedbackLaw([0, 0, 0, 40.0, 0, 0], 700.0, "sat")),
+                       (np.array([0, 0, 0, -3.0, -3.0, -3.0]), None)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", rs.DivergenceWarning)
+            run = L.simulate_run(SYSTEM, law, motion, theta)
+            r = rs.simulate(SYSTEM, law, motion, theta=theta, t_end=motion.duration + L.FREE_DECAY)
+        during = r.t <= motion.duration + 1e-9
+        np.testing.assert_array_equal(run.peak_drift_cm, 100 * np.abs(r.drift[during]).max(axis=0))
+        np.testing.assert_array_equal(run.peak_acc, np.abs(r.abs_acc[during]).max(axis=0))
+        assert run.peak_force == np.abs(r.u).max() and run.diverged == r.diverged
+        xn = np.abs(r.x[:, :3]).max(axis=1)
+        assert run.decay == xn[r.t >= r.t[-1] - 1.0].max() / xn.max()
+
+
+def test_the_svg_paths_draw_the_data_at_tenths_of_a_pixel():
+    """Path coordinates are written in tenths of a pixel under scale(0.1): scaled back, the first
+    series' points are the data's pixel positions to within rounding."""
+    t = np.linspace(0, 10, 501)
+    y = np.sin(t)
+    svg = L.svg_panels(t, [("a", "y", [("LQR", y)])])
+    path = re.search(r'<path d="M([^"]*)" transform="scale\(0.1\)"', svg).group(1)
+    pts = np.array([p.split(",") for p in path.split("L")], dtype=float) / 10
+    left, width = 62, 760 - 62 - 12                      # the panel's frame (svg_panels' layout)
+    np.testing.assert_allclose(pts[:, 0], left + t / 10 * width, atol=0.051)
+    top = re.search(r'<rect x="62" y="(\d+)" width="\d+" height="(\d+)"', svg)
+    y0, h = float(top.group(1)), float(top.group(2))
+    # the y axis is symmetric about 0: the data's ordering and its centre line must survive
+    assert np.all(np.diff(pts[:, 1])[np.diff(y) > 1e-3] < 0) and abs(pts[0, 1] - (y0 + h / 2)) < 0.051

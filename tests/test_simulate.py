@@ -154,3 +154,49 @@ def test_bad_simulation_inputs_raise_named_errors(kwargs, word):
 def test_wrong_controller_type_is_refused():
     with pytest.raises(TypeError, match="controller"):
         rs.simulate(SYS, "lqr", rs.el_centro())
+
+
+def _reference_outputs(system, r):
+    """Drifts and absolute accelerations by the formulas the simulator used to apply after the run."""
+    C, D = system.abs_acc_matrices(r.theta)
+    return r.x @ system.drift_matrix().T, r.x @ C.T + np.outer(r.u, D)
+
+
+@pytest.mark.parametrize("case", ["three-story law", "three-story callable", "two-story law", "diverged"])
+def test_drifts_and_accelerations_filled_in_the_run_match_the_state_and_force(case):
+    """The kernel fills drift and abs_acc in the same pass as x (the three-story building has its
+    own unrolled kernel, other sizes the generic one; a callable gets one fused pass after its
+    loop): they must be T x and C x + D u of the returned x and u, to rounding."""
+    motion = rs.el_centro()
+    system = rs.shear_building([1000.0, 1000.0], [980e3, 980e3], [1407.0, 1407.0]) if case == "two-story law" else SYS
+    law = rs.FeedbackLaw(np.r_[np.zeros(system.n_dof), 40.0, np.zeros(system.n_dof - 1)], 700.0, "sat")
+    theta = [0, 0, 0, -3.0, -3.0, -3.0] if case == "diverged" else 0.2
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", rs.DivergenceWarning)
+        r = rs.simulate(system, (lambda x: float(law.force(x))) if case.endswith("callable") else law, motion,
+                        theta=theta, t_end=12.0)
+    assert r.diverged == (case == "diverged") and r.drift.shape == r.abs_acc.shape == (r.t.size, system.n_dof)
+    drift, acc = _reference_outputs(system, r)
+    np.testing.assert_allclose(r.drift, drift, rtol=0, atol=1e-12 * np.abs(drift).max())
+    np.testing.assert_allclose(r.abs_acc, acc, rtol=0, atol=1e-12 * np.abs(acc).max())
+    if case != "diverged":
+        assert np.abs(r.u).max() > 0                       # the force term is really exercised
+
+
+def test_the_kernel_steps_the_same_recursion_as_a_plain_numpy_loop():
+    """x_{k+1} = Φx_k + Γ_u u_k + Γ_0 a_k + Γ_1 a_{k+1} with u_k = −u_max·sat(g·x_k), written out in numpy."""
+    from robsat_lib.simulate import discretize
+    motion = rs.el_centro(record="peer")
+    law = _velocity_feedback()
+    r = rs.simulate(SYS, law, motion, t_end=6.0)
+    Phi, Gu, G0, G1 = discretize(SYS.A0, SYS.B, SYS.E, 1e-3)
+    ag = np.interp(r.t, motion.t, motion.ag)
+    x, X = np.zeros(6), []
+    for k in range(r.t.size):
+        X.append(x)
+        u = -700.0 * np.clip(law.gain @ x, -1, 1)
+        if k + 1 < r.t.size:
+            x = Phi @ x + Gu * u + G0 * ag[k] + G1 * ag[k + 1]
+    X = np.array(X)
+    np.testing.assert_allclose(r.x, X, rtol=0, atol=1e-12 * np.abs(X).max())
+    np.testing.assert_allclose(r.u, -700.0 * np.clip(X @ law.gain, -1, 1), rtol=0, atol=1e-9)
