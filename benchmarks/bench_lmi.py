@@ -1,29 +1,43 @@
-"""Benchmark: Theorem 1 (K = 6, 64 vertices, the paper's M_a on |θ_i| ≤ 0.4), three ways, one run.
+"""Benchmark: Theorem 1 re-solves (K = 6, 64 vertices, the paper's M_a), four ways, one run.
 
-1. the library: conic data assembled once per structure, Clarabel called directly (``theorem1``);
-   for the exact LMIs (13), (15), (19), (15) is solved as linear equalities (rank-one A_i);
-2. the same LMIs as a cvxpy problem with Parameters, compiled once and re-solved (``CvxpyLMIProblem``,
-   (15) as a PSD cone);
-3. the straightforward code: a fresh cvxpy problem in physical units built and solved each time.
+Each re-solve uses a slightly different box |θ_i| ≤ e (e = 0.4, 0.395, …), so nothing carries
+over but the structure. Interleaved, box by box:
 
-Each re-solve uses a slightly different box, so nothing is reused but the structure. Both sets of
-LMIs are measured: Theorem 1's own (13), (15), (19) and Remark 2's (13), (25)-(27). Then Table 1
-(five μ_a rows, bisection on θ̄ with θ̲ = −0.99) is timed end to end.
-Run: .venv/bin/python benchmarks/bench_lmi.py [repeats] [--no-table1]
+1. the library's re-solve: ``theorem1`` with the structure's Clarabel solver *updated* with the
+   new box (``DefaultSolver.update``; the default);
+2. the same with a new Clarabel solver for every box (``reuse=False``): the setup it skips;
+3. the same LMIs as a cvxpy problem with Parameters, compiled once and re-solved
+   (``CvxpyLMIProblem``, (15) as a PSD cone);
+4. the straightforward code: a fresh cvxpy problem in physical units, built and solved each time.
+
+For 1 and 2 each re-solve (the whole ``theorem1`` call) is split into setup (assembling and
+scaling the conic data, building or updating the solver: ``Certificate.setup_time``), Clarabel's
+iterations (``solver_time``) and the rest (validation, the eigenvalue pre-check, the numpy check
+of the certificate, δ_max). Both sets of LMIs
+are measured: Theorem 1's own (13), (15), (19) and Remark 2's (13), (25)-(27). The certificates
+of 1 and 2 are printed side by side (they must be identical); ``--against REV`` adds those of
+the library at an earlier git revision, computed in the same run. Then Table 1 (five μ_a rows,
+bisection on θ̄ with θ̲ = −0.99) is timed end to end.
+
+Targets (issue 14): setup ≤ 5 % of a re-solve; naive cvxpy ≥ 15× the re-solve.
+
+Run: .venv/bin/python benchmarks/bench_lmi.py [--repeats 7] [--naive 3] [--no-table1] [--against a1e3f56]
 """
-import os
-import platform
+from __future__ import annotations
+
+import argparse
+import json
 import statistics
-import sys
 import time
 
 import cvxpy as cp
 import numpy as np
 
-from robsat_lib import three_story, theorem1, PAPER_MA
-from robsat_lib.stability import CvxpyLMIProblem
-from robsat_lib.synthesis import bounds_table
-from robsat_lib.experiments import PAPER
+from robsat_lib import PAPER_MA, theorem1, three_story
+
+from _common import exported, load, machine_line, median_ms, run_against, timed
+
+LMIS = {"exact": "Theorem 1, (13), (15), (19)", "relaxed": "Remark 2, (13), (25)-(27), N_i free"}
 
 
 def naive(system, lo, up, Ma, relax):
@@ -48,47 +62,96 @@ def naive(system, lo, up, Ma, relax):
     return prob.status
 
 
-def timed(f, repeats):
-    out = []
-    for k in range(repeats):
-        t = time.perf_counter()
-        r = f(0.4 - 0.005 * k)
-        out.append((time.perf_counter() - t, r))
-    return [t for t, _ in out], [r for _, r in out]
+def boxes(repeats):
+    return [round(0.4 - 0.005 * k, 4) for k in range(repeats)]
 
 
-def main(repeats=7, table1=True):
+def certificates(repeats) -> dict:
+    """{lmis: [(e, status, margin, δ_max), ...]} of the library on this path (for ``--against``)."""
     s = three_story()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores; load average {os.getloadavg()[0]:.2f}")
-    for relax in (False, True):
-        theorem1(s, -0.4, 0.4, PAPER_MA, relax=relax)  # structure built once (excluded)
-        fast, designs = timed(lambda e: theorem1(s, -e, e, PAPER_MA, relax=relax), repeats)
-        status = {d.status for d in designs}
-        clar = statistics.median(d.certificate.solver_time for d in designs)
-        t0 = time.perf_counter()
+    out = {}
+    for lmis in LMIS:
+        out[lmis] = []
+        for e in boxes(repeats):
+            d = theorem1(s, -e, e, PAPER_MA, lmis=lmis)
+            out[lmis].append((e, str(d.status), float(d.certificate.margin), float(d.delta_max)))
+    return out
+
+
+def split(designs, wall):
+    """Medians (ms) of the re-solve's wall time, its setup, Clarabel's iterations and the rest
+    (pre-check, numpy check, δ_max, Python), and the median share of setup in a re-solve."""
+    setup = [d.certificate.setup_time for d in designs]
+    solver = [d.certificate.solver_time for d in designs]
+    rest = [w - a - b for w, a, b in zip(wall, setup, solver)]
+    return (median_ms(wall), median_ms(setup), median_ms(solver), median_ms(rest),
+            statistics.median(a / w for a, w in zip(setup, wall)))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7, help="boxes re-solved each way")
+    ap.add_argument("--naive", type=int, default=3, help="boxes solved by the naive fresh cvxpy code")
+    ap.add_argument("--no-table1", action="store_true")
+    ap.add_argument("--against", metavar="REV", help="also print the certificates of the library at git REV")
+    ap.add_argument("--certificates-json", action="store_true", help=argparse.SUPPRESS)   # for --against
+    args = ap.parse_args()
+    if args.certificates_json:
+        print(json.dumps(certificates(args.repeats)))
+        return
+    from robsat_lib.stability import CvxpyLMIProblem
+    print(machine_line())
+    s = three_story()
+    earlier = None
+    if args.against:
+        with exported(args.against) as tree:
+            earlier = run_against(tree, "bench_lmi.py", "--certificates-json", "--repeats", str(args.repeats))
+    for lmis, label in LMIS.items():
+        relax = lmis == "relaxed"
+        theorem1(s, -0.4, 0.4, PAPER_MA, lmis=lmis)                  # structure and solver built (excluded)
+        theorem1(s, -0.4, 0.4, PAPER_MA, lmis=lmis, reuse=False)
         cvx = CvxpyLMIProblem(s, relax=relax, with_Ma=True)
-        t_compile = time.perf_counter() - t0
-        cvx.solve(-0.4, 0.4, PAPER_MA)  # first solve canonicalises (excluded)
-        mid, _ = timed(lambda e: cvx.solve(-e, e, PAPER_MA, fallback=None), max(3, repeats // 2))
-        label = "Remark 2, (13), (25)-(27), N_i free" if relax else "Theorem 1, (13), (15), (19)"
-        mf, mm = statistics.median(fast), statistics.median(mid)
-        print(f"\n{label}:")
-        print(f"  library re-solve (direct Clarabel): median {mf:.3f} s, Clarabel's own {clar:.3f} s, statuses {status}")
-        print(f"  cvxpy Parameters, compiled once:    median {mm:.3f} s (build {t_compile:.2f} s excluded)")
-        slow, st = timed(lambda e: naive(s, -e, e, PAPER_MA, relax), 3)
-        ms = statistics.median(slow)
-        print(f"  naive fresh cvxpy build + solve:    median {ms:.3f} s (statuses {set(st)})")
-        print(f"  ratio naive / library:              {ms / mf:.1f}x")
-        print(f"  ratio compiled cvxpy / library:     {mm / mf:.1f}x")
-    if table1:
+        cvx.solve(-0.4, 0.4, PAPER_MA)                               # first solve canonicalises (excluded)
+        kept, new, t_kept, t_new, t_cvx, t_naive, naive_status = [], [], [], [], [], [], set()
+        for k, e in enumerate(boxes(args.repeats)):
+            t, d = timed(theorem1, s, -e, e, PAPER_MA, lmis=lmis); t_kept.append(t); kept.append(d)
+            t, d = timed(theorem1, s, -e, e, PAPER_MA, lmis=lmis, reuse=False); t_new.append(t); new.append(d)
+            t, _ = timed(cvx.solve, -e, e, PAPER_MA, fallback=None); t_cvx.append(t)
+            if k < args.naive:
+                t, st = timed(naive, s, -e, e, PAPER_MA, relax); t_naive.append(t); naive_status.add(st)
+        mk, mn, mc, mv = (median_ms(x) for x in (t_kept, t_new, t_cvx, t_naive))
+        print(f"\n{label}: {args.repeats} boxes |θ_i| ≤ {boxes(args.repeats)[0]} … {boxes(args.repeats)[-1]}; {load()}")
+        print("  theorem1 re-solve, median ms     wall   setup  Clarabel   rest   setup share")
+        for name, ds, ts in (("solver updated (library)", kept, t_kept), ("new solver every box", new, t_new)):
+            w, a, b, r, share = split(ds, ts)
+            print(f"    {name:26s} {w:8.1f} {a:7.2f} {b:8.1f} {r:7.2f}   {100 * share:5.1f} %")
+        print(f"  cvxpy Parameters, compiled once:   {mc:8.1f} ms")
+        print(f"  naive fresh cvxpy build + solve:   {mv:8.1f} ms ({len(t_naive)} boxes; statuses {sorted(naive_status, key=str)})")
+        share = split(kept, t_kept)[-1]
+        print(f"  ratio new-solver / library re-solve:   {mn / mk:5.2f}x")
+        print(f"  ratio compiled cvxpy / library:        {mc / mk:5.1f}x")
+        print(f"  ratio naive cvxpy / library:           {mv / mk:5.1f}x   (target >= 15: {'met' if mv / mk >= 15 else 'NOT met'})")
+        print(f"  setup share of the library re-solve:   {100 * share:5.1f} %  (target <= 5 %: {'met' if share <= 0.05 else 'NOT met'})")
+        print("  certificates (status, margin, δ_max), library | new solver" + (f" | at {args.against}" if earlier else ""))
+        for k, (a, b) in enumerate(zip(kept, new)):
+            same = (a.status == b.status and a.certificate.margin == b.certificate.margin
+                    and a.delta_max == b.delta_max and np.array_equal(a.P, b.P))
+            row = (f"    e = {boxes(args.repeats)[k]:<6g} {a.status} {a.certificate.margin:.4g} {a.delta_max:.5g} | "
+                   f"{'identical' if same else 'DIFFERENT: ' + f'{b.status} {b.certificate.margin:.4g} {b.delta_max:.5g}'}")
+            if earlier:
+                _, st, m, dm = earlier[lmis][k]
+                row += f" | {st} {m:.4g} {dm:.5g}"
+            print(row)
+    if not args.no_table1:
+        from robsat_lib.experiments import PAPER
+        from robsat_lib.synthesis import bounds_table
         t0 = time.perf_counter()
         rows = bounds_table(s, progress=False)
         total = time.perf_counter() - t0
-        print(f"\nTable 1, exact LMIs, min-trace P, five rows: {total:.1f} s in all")
+        print(f"\nTable 1, exact LMIs, min-trace P, five rows: {total:.1f} s in all; {load()}")
         for (mu, r), paper in zip(rows, PAPER["table1"]["upper"]):
             print(f"  μ_a = {mu:5g}: θ̄ = {r.upper:7.2f} (paper {paper:g}), {len(r.steps)} solves, {r.elapsed:.1f} s")
 
 
 if __name__ == "__main__":
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    main(int(args[0]) if args else 7, table1="--no-table1" not in sys.argv)
+    main()

@@ -349,10 +349,15 @@ def simulate(system: AffineSystem, controller, motion: GroundMotion, theta=None,
         outputs_error = None
     except ValueError as exc:             # not a building: raised after the run, as before
         Ca, Da, outputs_error = np.zeros_like(Cd), np.zeros(Cd.shape[0]), exc
-    # every array the Response returns, filled in the run's own pass (no N-row temporaries)
+    # every array the Response returns, filled in the run's own pass (no N-row temporaries), as
+    # C-contiguous views of one allocation: first touch of fresh memory costs a page fault per
+    # 4 kB, and numpy asks for huge pages for a block this size (53 711 steps: 5.6 MB)
     N, nd = t.size, Cd.shape[0]
-    X, U = np.empty((N, n)), np.empty(N)
-    drift, abs_acc = np.empty((N, nd)), np.empty((N, nd))
+    block = np.empty(N * (n + 2 * nd + 1))
+    X = block[:N * n].reshape(N, n)
+    drift = block[N * n:N * (n + nd)].reshape(N, nd)
+    abs_acc = block[N * (n + nd):N * (n + 2 * nd)].reshape(N, nd)
+    U = block[N * (n + 2 * nd):]
     spec = controller_law(controller, u_max)
     if spec is None:
         stop = _python_loop(Phi, Gu, G0, G1, ag, controller, u_max, x0, X, U)

@@ -22,6 +22,12 @@ import scipy.linalg as sla
 from .checker import rank_one_factors
 from .spec import LMIFormulation
 
+try:  # numba is a dependency (the simulator's kernel); without it the loop runs as plain Python
+    from numba import njit
+except ImportError:  # pragma: no cover
+    def njit(*args, **kwargs):
+        return (lambda f: f) if not (args and callable(args[0])) else args[0]
+
 __all__ = ["SvecLayout", "svec_layout", "rank_one_reduction", "SparsePattern", "ConicForm"]
 
 
@@ -143,12 +149,23 @@ class SparsePattern:
     def from_mask(cls, mask) -> "SparsePattern":
         """The pattern of a boolean (nrows, ny) mask of structural nonzeros."""
         mask = np.asarray(mask, dtype=bool)
-        nrows, ny = mask.shape
-        cols, rows = np.nonzero(mask.T)                  # column-major: CSC order
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=ny))])
-        order = np.lexsort((cols, rows))                 # by row, then column
-        starts = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=nrows))[:-1]])
-        return cls((nrows, ny), indptr, rows, cols, rows * ny + cols, order, starts)
+        rows, cols = np.nonzero(mask)
+        return cls.from_entries(rows, cols, mask.shape)[0]
+
+    @classmethod
+    def from_entries(cls, rows, cols, shape):
+        """(pattern, order): the pattern of distinct entries (rows[k], cols[k]), and the permutation
+        that puts values listed in that order into CSC order (``values[order]``)."""
+        rows, cols = np.asarray(rows), np.asarray(cols)
+        nrows, ny = shape
+        order = np.lexsort((rows, cols))                 # by column, then row: CSC order
+        r, c = rows[order], cols[order]
+        if r.size > 1 and np.any((np.diff(c) == 0) & (np.diff(r) == 0)):
+            raise ValueError("the entries of a sparsity pattern must be distinct")
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(c, minlength=ny))])
+        by_row = np.lexsort((c, r))                      # by row, then column
+        starts = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=nrows))[:-1]])
+        return cls((nrows, ny), indptr, r, c, r * ny + c, by_row, starts), order
 
     @property
     def nnz(self) -> int:
@@ -180,6 +197,20 @@ class SparsePattern:
     def row_max(self, v) -> np.ndarray:
         """max |v| over each row's entries (0 for an empty row), shape (nrows,)."""
         return _segment_max(np.abs(v)[self.row_order], self.row_starts, self.shape[0])
+
+
+@njit(cache=True)
+def _contract(coef, G):  # pragma: no cover - compiled
+    """coef @ G, (nV, nt) × (nt, p): one thread, no BLAS (a two-thread BLAS call waits for a core
+    on a shared machine), and zero coefficients (a bound at 0) skipped."""
+    out = np.zeros((coef.shape[0], G.shape[1]))
+    for v in range(coef.shape[0]):
+        for t in range(coef.shape[1]):
+            c = coef[v, t]
+            if c != 0.0:
+                for p in range(G.shape[1]):
+                    out[v, p] += c * G[t, p]
+    return out
 
 
 def _segment_max(v, starts, count):
@@ -301,28 +332,34 @@ class ConicForm(LMIFormulation):
                 G = np.zeros((m, nx)); G[:, (nP + self.nN) * m + i] = self.Isv
                 terms.append(G)
             self._n_square = K
-        G = self.to_y(np.concatenate(terms)).reshape(len(terms), m, self.ny)
-        self._vertex_G = G.reshape(len(terms), m * self.ny)
+        G = self.to_y(np.concatenate(terms)).reshape(len(terms), m * self.ny)
         pos = np.zeros((nP, m, nx))
         for j in range(nP):                                      # s = P̃(ω_v) = Σ_j ω_vj P̃_j
             pos[j][:, self.block(j)] = -self.Esv.T
-        pos = self.to_y(pos.reshape(nP * m, nx)).reshape(nP, m, self.ny)
-        self._pos_G = pos.reshape(nP, m * self.ny)
+        pos = self.to_y(pos.reshape(nP * m, nx)).reshape(nP, m * self.ny)
         sA, sb, sc_ = self.static
-        self._static_A = np.vstack(sA) if sA else np.zeros((0, self.ny))
+        static_A = np.vstack(sA) if sA else np.zeros((0, self.ny))
         self._static_b = np.concatenate(sb) if sb else np.zeros(0)
-        self._static_cones = list(sc_)
-        # the structural nonzeros: every vertex block shares one pattern, every positivity block another
+        # the structural nonzeros: every vertex block shares one pattern, every positivity block
+        # another; only those entries are ever computed
         npos = self.nV if self.positivity == "all" else 1
-        mask = np.vstack([np.tile(np.any(G != 0, axis=0), (self.nV, 1)), np.tile(np.any(pos != 0, axis=0), (npos, 1)),
-                          self._static_A != 0])
-        self.pattern = SparsePattern.from_mask(mask)
+        vpos, ppos = np.flatnonzero(np.any(G != 0, axis=0)), np.flatnonzero(np.any(pos != 0, axis=0))
+        self._vertex_G = np.ascontiguousarray(G[:, vpos])          # (terms, entries of a vertex block)
+        self._pos_G = np.ascontiguousarray(pos[:, ppos])
+        srow, scol = np.nonzero(static_A)
+        self._static_values = static_A[srow, scol]
+        r0 = (self.nV + npos) * m
+        rows = np.concatenate([(np.arange(self.nV)[:, None] * m + vpos // self.ny).ravel(),
+                               (self.nV * m + np.arange(npos)[:, None] * m + ppos // self.ny).ravel(), r0 + srow])
+        cols = np.concatenate([np.tile(vpos % self.ny, self.nV), np.tile(ppos % self.ny, npos), scol])
+        self.pattern, self._order = SparsePattern.from_entries(rows, cols, (r0 + static_A.shape[0], self.ny))
         # Clarabel can split a PSD cone whose entries are not all present (chordal decomposition),
         # and then refuses data updates; a block with every row present cannot be split
-        nz_rows = np.any(mask, axis=1)
+        present = np.zeros(self.pattern.shape[0], dtype=bool)
+        present[self.pattern.indices] = True
         off, dense = 0, True
         for kind, dim in self.cones:
-            if kind == "psd" and not np.all(nz_rows[off:off + dim]):
+            if kind == "psd" and not np.all(present[off:off + dim]):
                 dense = False
             off += dim
         self.psd_blocks_dense = dense
@@ -365,22 +402,29 @@ class ConicForm(LMIFormulation):
             raise ValueError(early.message)
         return self.assemble(ctx.V, self.vertex_constants(ctx), ctx.cscale)
 
-    def assemble(self, V, Cv, cscale=1.0):
-        """(A, b, cones) for vertices V (nV, K) and constant parts Cv (nV, n, n) of the vertex LMIs.
-
-        ``A`` is dense, shape (nrows, ny), with its nonzeros inside :attr:`pattern`.
-        """
-        nV, m, ny = V.shape[0], self.m, self.ny
+    def assemble_values(self, V, Cv, cscale=1.0):
+        """(values, b, cones) for vertices V (nV, K) and constant parts Cv (nV, n, n) of the vertex
+        LMIs: the entries of A at :attr:`pattern`, in its CSC order, and b. s = b − A y ∈ cones."""
+        nV = V.shape[0]
         W = np.concatenate([np.ones((nV, 1)), V], axis=1)                  # (nV, K+1): 1, ω_1 … ω_K
         coef = W[:, self._pairs[:, 0]] * W[:, self._pairs[:, 1]]
         if self._n_square:
             coef = np.concatenate([coef, V ** 2], axis=1)
-        Av = (coef @ self._vertex_G).reshape(nV * m, ny)                   # s = −C − L(x) ⪰ 0
         Wp = W[:, :self.nP] if self.positivity == "all" else W[:1, :self.nP]
-        Ap = (Wp @ self._pos_G).reshape(-1, ny)                            # s = P̃(ω_v) ⪰ 0
-        A = np.vstack([Av, Ap, self._static_A])
-        b = np.concatenate([(-self.layout.svec(Cv)).reshape(-1), np.zeros(Ap.shape[0]), self._static_b / cscale])
-        return A, b, self.cones
+        block = np.concatenate([_contract(coef, self._vertex_G).ravel(),      # s = −C − L(x) ⪰ 0
+                                _contract(np.ascontiguousarray(Wp), self._pos_G).ravel(),   # s = P̃(ω_v) ⪰ 0
+                                self._static_values])
+        npos = Wp.shape[0]
+        b = np.concatenate([(-self.layout.svec(Cv)).reshape(-1), np.zeros(npos * self.m), self._static_b / cscale])
+        return block[self._order], b, self.cones
+
+    def assemble(self, V, Cv, cscale=1.0):
+        """(A, b, cones) for vertices V (nV, K) and constant parts Cv (nV, n, n) of the vertex LMIs.
+
+        ``A`` is dense, shape (nrows, ny): :meth:`assemble_values` written out.
+        """
+        values, b, cones = self.assemble_values(V, Cv, cscale)
+        return self.pattern.csc(values).toarray(order="C"), b, cones
 
     def matrices(self, y, cscale):
         """(P, N) in physical coordinates from the solver's variables y (P of shape (n, n) if quadratic)."""

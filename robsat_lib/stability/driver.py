@@ -104,11 +104,14 @@ def _clarabel_settings(settings: dict):
 
 
 def _fresh_solve(A, b, cones, q, n: int, settings: dict):
-    """(solution, setup seconds, solve seconds) of a new Clarabel solver on the nonzeros of dense A."""
+    """(solution, setup seconds, solve seconds) of a new Clarabel solver on the nonzeros of A
+    (dense or sparse; explicit zeros dropped)."""
     import clarabel
     import scipy.sparse as sp
     t0 = time.perf_counter()
-    solver = clarabel.DefaultSolver(_zero_objective(A.shape[1]), q, sp.csc_matrix(A), b, _clarabel_cones(cones, n),
+    M = sp.csc_matrix(A, copy=True)
+    M.eliminate_zeros()
+    solver = clarabel.DefaultSolver(_zero_objective(M.shape[1]), q, M, b, _clarabel_cones(cones, n),
                                     _clarabel_settings(settings))
     t1 = time.perf_counter()
     sol = solver.solve()
@@ -331,17 +334,19 @@ class LMIProblem(ConicForm):
             return early
         t_setup = time.perf_counter()
         lo, up, cscale, n = ctx.lo, ctx.up, ctx.cscale, self.system.n
-        A, b, cones = self.assemble(ctx.V, self.vertex_constants(ctx), cscale)
+        values, b, cones = self.assemble_values(ctx.V, self.vertex_constants(ctx), cscale)
+        pattern = self.pattern
         user = {**_EXTRA_SETTINGS, **settings}
         updatable = self.reusable(settings)
-        if updatable:
-            try:
-                values = self.pattern.values(A)
-            except ValueError:                      # cannot happen by construction; then a new solver
-                updatable = False
+        dense = None
+
+        def dense_A():                              # for the Farkas check only
+            nonlocal dense
+            if dense is None:
+                dense = pattern.csc(values).toarray(order="C")
+            return dense
         if updatable:
             # the solver sees diag(e)·A·diag(d): scaled from this box's own data (see REUSE_SETTINGS)
-            pattern = self.pattern
             if "equilibrate_enable" in user:         # explicitly False here: no scaling at all
                 d, e = np.ones(self.ny), np.ones(b.size)
             else:
@@ -361,7 +366,7 @@ class LMIProblem(ConicForm):
                                                                    {**opts, **REUSE_SETTINGS}, reuse)
                     x, z = np.array(sol.x) * d, np.array(sol.z) * e
                 else:
-                    sol, t_build, t_solve = _fresh_solve(A, b, cones, self.q, n, opts)
+                    sol, t_build, t_solve = _fresh_solve(pattern.csc(values), b, cones, self.q, n, opts)
                     x, z = np.array(sol.x), np.array(sol.z)
             except Exception as exc:  # a solver crash is solver trouble, never a verdict
                 tries.append(f"{label}: {exc}")
@@ -371,7 +376,7 @@ class LMIProblem(ConicForm):
             tries.append(f"{label}: {status}")
             solver_time += t_solve
             if status in ("PrimalInfeasible", "AlmostPrimalInfeasible"):
-                ok, msg = self.check_farkas(A, b, cones, z, lo, up)
+                ok, msg = self.check_farkas(dense_A(), b, cones, z, lo, up)
                 if ok:
                     return timed(Certificate(status=Status.INFEASIBLE, P=None, margin=float("nan"), solver="CLARABEL",
                                              solve_time=time.perf_counter() - ctx.t0, method=ctx.method, lower=lo,
