@@ -9,7 +9,11 @@ sets its amplitude and its limit; :func:`simulate` refuses a different one).
 
 Every controller of the book has the form u = −u_c·φ(g·x) with φ a clipped line
 (``law="sat"``) or a sign (``law="sign"``), so a single compiled kernel (numba)
-runs them all. Any Python callable x → u also works, on a slower path.
+runs them all; it stores the force, the drifts and the absolute accelerations in the
+pass that steps the state (the three-story building has a copy with fixed loop
+bounds: the same arithmetic, unrolled). Any Python callable x → u also works, on a
+slower path, followed by one compiled pass for the drifts and accelerations.
+See docs/design.md for the numerics.
 """
 from __future__ import annotations
 

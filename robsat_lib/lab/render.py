@@ -1,8 +1,9 @@
 """The lab's rendering: hand-written SVG panels, the peak table and the status line, as HTML strings.
 
 Pure functions of a :class:`~robsat_lib.lab.model.LabState` (or of plain arrays): no plotting
-library and no widgets, a few milliseconds per redraw, and the strings render in JupyterLab,
-Voilà, nbval and the saved widget state of the static book alike.
+library and no widgets, about two milliseconds per redraw (path coordinates are written as
+integers in tenths of a pixel), and the strings render in JupyterLab, Voilà, nbval and the saved
+widget state of the static book alike.
 
 See docs/design.md for the pipeline and the numerics.
 """

@@ -47,7 +47,11 @@ Numerics (see docs/design.md for the pipeline and the numerics)
   a re-solve only contracts it with the vertex coordinates. :class:`CvxpyLMIProblem`
   is the same problem in cvxpy (with (15) as a cone), kept as a readable reference and
   benchmark baseline. A few Clarabel settings are tried in turn (``driver.ATTEMPTS``), and
-  every point returned, whatever the solver's status, goes to the numpy check.
+  every point returned, whatever the solver's status, goes to the numpy check. A re-solve of
+  the same structure updates that structure's Clarabel solver with the new data instead of
+  building one (presolve, chordal decomposition and Clarabel's equilibration off, our own
+  equilibration of each box's data instead: ``driver.REUSE_SETTINGS``), which returns exactly
+  what a new solver would.
 * **Positivity (13) at one point.** Once A(θ)ᵀP(θ) + P(θ)A(θ) ≺ 0 holds on the whole
   box, P(θ) is never singular there (Pv = 0 would give vᵀ(AᵀP+PA)v = 0), so P(θ) ≻ 0 at
   one vertex implies it on the whole (connected) box, and with A(ω) Hurwitz that one
