@@ -139,7 +139,9 @@ def multiconvexity_formulations(boxes: tuple = ((-0.4, 0.4), (-0.99, 10.0), (-0.
     -------
     dict
         ``rows``: one dict per box with ``lower``, ``upper`` and, for ``cone`` and ``equalities``,
-        the ``status``, ``margin``, ``solver_time`` (s, the solver's own) and ``message``;
+        the ``status``, ``margin``, ``solver_time`` (s, the solver's own: for the equalities the
+        time inside Clarabel's solve, for the cone form cvxpy's figure, which includes Clarabel's
+        setup of a few ms) and ``message``;
         ``cone_P``: P0 … PK of the first box's cone solution (None if it was not certified).
     """
     from ..stability import CvxpyLMIProblem, aqs

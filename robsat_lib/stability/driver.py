@@ -18,7 +18,6 @@ import dataclasses
 import threading
 import time
 from functools import lru_cache
-from types import SimpleNamespace
 
 import numpy as np
 
