@@ -304,7 +304,8 @@ class ConicForm(LMIFormulation):
 
         Vertex v's rows are Σ_t c_t(ω_v) G_t with c_t = ω_vi·ω_vj for the pairs (i ≤ j) of the
         affine P(ω)ᵀÃ(ω) + … (ω_v0 = 1), or ω_vi² for the relaxation's N_i / λ_i; G_t (m, ny)
-        is already multiplied by T, so a box costs one (nV, nt) × (nt, m·ny) product.
+        is already multiplied by T and kept only at the entries that are nonzero for some t, so a
+        box costs one (nV, nt) × (nt, entries) product.
         """
         K, m, nx, nP = self.system.K, self.m, self.nx, self.nP
         AEt = np.swapaxes(self.AE, 1, 2)                        # (K+1, m rows, m basis)
