@@ -3,8 +3,10 @@
 One 53.7 s El Centro run (PEER RSN6 ELC180, h = 1 ms, 53 711 steps) under an LQR gain clipped
 at 700 N, three ways, interleaved so that each sees the same load:
 
-1. ``robsat_lib.simulate``: resampling, the exact-ZOH matrices (cached), the compiled kernel,
-   which stores x, u, the drifts and the absolute accelerations in one pass, and the Response;
+1. ``robsat_lib.simulate``: validation, the resampled record and the exact-ZOH matrices (both
+   cached after the first run, as in the lab, which runs one record three times a move), the
+   compiled kernel, which stores x, u, the drifts and the absolute accelerations in one pass,
+   and the Response;
 2. the pure stepping kernel, the floor: the same recursion x_{k+1} = Φx_k + Γ_u u_k + Γ_0 a_k +
    Γ_1 a_{k+1} with u_k = −u_max·sat(g·x_k), compiled with n = 6 fixed, storing x and u only, on
    the already resampled record (no drifts, no accelerations, no checks);

@@ -17,7 +17,9 @@ See docs/design.md for the numerics.
 """
 from __future__ import annotations
 
+import threading
 import warnings
+import weakref
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -243,9 +245,25 @@ def _resample(motion: GroundMotion, h: float, t_end: float | None):
         raise ValueError(f"t_end must be a positive time in seconds, got {t_end}")
     N = int(round(t_end / h)) + 1
     t = np.arange(N) * h
-    # piecewise-linear between record samples; zero after the record ends (free decay)
-    ag = np.interp(t, motion.t, motion.ag, right=0.0)
-    return t, np.ascontiguousarray(ag)
+    key = (N, h)
+    with _RESAMPLED_LOCK:
+        per_motion = _RESAMPLED.setdefault(motion, {})
+        ag = per_motion.get(key)
+    if ag is None:
+        # piecewise-linear between record samples; zero after the record ends (free decay)
+        ag = np.ascontiguousarray(np.interp(t, motion.t, motion.ag, right=0.0))
+        ag.setflags(write=False)
+        with _RESAMPLED_LOCK:
+            if len(per_motion) >= 8:
+                per_motion.pop(next(iter(per_motion)))
+            per_motion[key] = ag
+    return t, ag
+
+
+# The resampled record of a GroundMotion (its ag is read-only), per (steps, h): the lab runs three
+# simulations of one record per move. Held only as long as the motion itself.
+_RESAMPLED: "weakref.WeakKeyDictionary[GroundMotion, dict]" = weakref.WeakKeyDictionary()
+_RESAMPLED_LOCK = threading.Lock()
 
 
 def controller_law(controller, u_max: float):

@@ -200,3 +200,15 @@ def test_the_kernel_steps_the_same_recursion_as_a_plain_numpy_loop():
     X = np.array(X)
     np.testing.assert_allclose(r.x, X, rtol=0, atol=1e-12 * np.abs(X).max())
     np.testing.assert_allclose(r.u, -700.0 * np.clip(X @ law.gain, -1, 1), rtol=0, atol=1e-9)
+
+
+def test_a_record_resampled_once_serves_every_run_length_and_step_correctly():
+    """The resampled record is kept per (motion, steps, h): runs of other lengths or steps on the
+    same motion object must give what a fresh copy of the record gives."""
+    motion = rs.el_centro()
+    law = _velocity_feedback()
+    for t_end, h in ((3.0, 1e-3), (8.0, 1e-3), (3.0, 5e-4), (motion.duration + 2.0, 1e-3), (3.0, 1e-3)):
+        kept = rs.simulate(SYS, law, motion, t_end=t_end, h=h)
+        fresh = rs.simulate(SYS, law, rs.GroundMotion(motion.ag.copy(), motion.dt, motion.name), t_end=t_end, h=h)
+        np.testing.assert_array_equal(kept.x, fresh.x)
+        np.testing.assert_array_equal(kept.u, fresh.u)
