@@ -36,7 +36,8 @@ def floor_decade(x: float) -> float:
     """The largest power of ten not above ``x`` > 0 (NaN for NaN or x ≤ 0, inf for inf).
 
     Why not one significant digit: on simulated other machines (tests/test_reproducible.py)
-    Table 1's μ_a = 0 search ended at 5.31 here and 4.99 there. Its margin function crosses
+    Table 1's μ_a = 0 search ended anywhere from 4.99 to 5.31 (5.10 here since the driver scales
+    the data itself instead of Clarabel, 5.31 before). Its margin function crosses
     SEARCH_MARGIN near 5, and the min-trace P (unique in P0 only) makes the margin at a box
     vary by several per cent with the solver's path, so any one-digit rounding could print
     either side; a decade is wider than that spread everywhere we measured.
