@@ -92,17 +92,20 @@ class AffineSystem:
         """Number of uncertain parameters."""
         return self.A_i.shape[0]
 
-    def theta(self, theta=None) -> np.ndarray:
-        """Validate θ and return it as a float array of shape (K,); None means nominal."""
+    def theta(self, theta=None, name: str = "theta") -> np.ndarray:
+        """Validate θ and return it as a float array of shape (K,); None means nominal.
+
+        ``name`` is the argument the error messages name (e.g. "lower" for a box's lower bound).
+        """
         if theta is None:
             return np.zeros(self.K)
         th = np.asarray(theta, dtype=float)
         if th.ndim == 0:
             th = np.full(self.K, float(th))
         if th.shape != (self.K,):
-            raise ValueError(f"theta must be a scalar or have length {self.K}, got shape {th.shape}")
+            raise ValueError(f"{name} must be a scalar or have length {self.K}, got shape {th.shape}")
         if not np.all(np.isfinite(th)):
-            raise ValueError(f"theta contains NaN or inf: {th}")
+            raise ValueError(f"{name} contains NaN or inf: {th}")
         return th
 
     def A(self, theta=None) -> np.ndarray:
@@ -339,13 +342,7 @@ def paper_building() -> AffineSystem:
 
 def _damping_floor(system: AffineSystem, lower) -> float:
     """λ_min(M^{-1/2} C(θ̲) M^{-1/2}) (1/s) for a box with lower bound ``lower``, after validating ``lower``."""
-    lo = np.asarray(lower, dtype=float)
-    if lo.ndim == 0:
-        lo = np.full(system.K, float(lo))
-    if lo.shape != (system.K,):
-        raise ValueError(f"lower must be a scalar or have length {system.K}, got shape {lo.shape}")
-    if not np.all(np.isfinite(lo)):
-        raise ValueError(f"lower contains NaN or inf: {lo}")
+    lo = system.theta(lower, name="lower")
     bad = np.nonzero(lo <= -1.0)[0]
     if bad.size:
         i = int(bad[0])

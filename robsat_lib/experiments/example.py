@@ -23,7 +23,7 @@ from .records import record_motion
 from .theorem1 import design
 from ..building import affine_P
 from ..cache import cached
-from ..paper import FIG3_THETA, THETA_E, U_MAX
+from ..paper import FIG3_THETA, PAPER, THETA_E, U_MAX
 from ..simulate import simulate
 from ..synthesis import S_matrix
 
@@ -274,7 +274,6 @@ def table4_readings(records: tuple = ("paper", "chopra", "peer")) -> list:
     θ = ±0.4 times the pattern. Returns rows {"record", "theta reading", "sign" (+1/−1), "peaks"
     (6,): d1-d3 (cm), a1-a3 (m/s²), "errors" (6,) relative to the paper, "worst" = max |error|}.
     """
-    from ..paper import PAPER
     system = machine.current_building()
     rows = []
     for record in records:

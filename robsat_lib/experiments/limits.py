@@ -189,8 +189,9 @@ def saturated_witness(reading: str = "paper", story: int = 0) -> dict:
     from ..controllers import FeedbackLaw
     if reading not in WITNESS_GAINS:
         raise ValueError(f"reading must be one of {sorted(WITNESS_GAINS)}, got {reading!r}")
+    from .records import record_motion
     system = machine.current_building()
-    motion = _motion(reading_key(reading), None)
+    motion = record_motion(reading)
     law = FeedbackLaw(np.array(WITNESS_GAINS[reading]), U_MAX, "sat", f"saturated witness ({reading})")
     peak = float(simulate(system, law, motion).peak_drift[story])
     free = float(simulate(system, None, motion).peak_drift[story])
