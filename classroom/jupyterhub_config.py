@@ -16,20 +16,32 @@ ADMINS = set(filter(None, os.environ.get("CLASSROOM_ADMINS", "lecturer").split("
 # Students sign up with a username and a password; an admin authorises each new account at
 # /hub/authorize. Set CLASSROOM_OPEN_SIGNUP=1 only on a network that only the class can reach.
 OPEN_SIGNUP = os.environ.get("CLASSROOM_OPEN_SIGNUP", "0") == "1"
-# How many students' servers may run at once, and how many may start at the same moment.
+# How many students' servers may run at once, and how many may start at the same moment. A class
+# logs in at once: a student over MAX_STARTING gets "Too many users trying to log in right now. Try
+# again in 60 seconds", so by default the whole class may start together (a start costs ~6 CPU s).
 MAX_SERVERS = int(os.environ.get("CLASSROOM_MAX_SERVERS", "30"))
-MAX_STARTING = int(os.environ.get("CLASSROOM_MAX_STARTING", "4"))
-# A server with no activity for this long (s) is stopped; an idle kernel inside one sooner.
+MAX_STARTING = int(os.environ.get("CLASSROOM_MAX_STARTING", str(MAX_SERVERS)))
+# A student's server with no activity for this long (s) is stopped (its memory is freed). A kernel
+# that no tab is connected to any more (a closed or reloaded tab: each page load starts a kernel)
+# is shut down after this long idle; a kernel with its tab still open is left alone. Both culls
+# run every CLASSROOM_CULL_EVERY_S seconds, so a leftover lives at most IDLE + CULL_EVERY.
 IDLE_SERVER_S = int(os.environ.get("CLASSROOM_IDLE_SERVER_S", "1800"))
-IDLE_KERNEL_S = int(os.environ.get("CLASSROOM_IDLE_KERNEL_S", "600"))
-# What a student sees first: the lab chapter in JupyterLab.
-OPEN_PAGE = "/lab/tree/lab.ipynb"
+IDLE_KERNEL_S = int(os.environ.get("CLASSROOM_IDLE_KERNEL_S", "300"))
+CULL_EVERY_S = int(os.environ.get("CLASSROOM_CULL_EVERY_S", "60"))
+# What a student sees first: the lab alone (classroom/lab_app.ipynb, copied as lab.ipynb into
+# each home) rendered by Voilà inside the student's own server: controls and plots, no code.
+# JupyterLab stays one click away at /user/NAME/lab (the book's chapter is lab_chapter.ipynb).
+# CLASSROOM_OPEN_PAGE=/lab/tree/lab_chapter.ipynb opens the chapter in JupyterLab instead.
+OPEN_PAGE = os.environ.get("CLASSROOM_OPEN_PAGE", "/voila/render/lab.ipynb")
 # ---------------------------------------------------------------------------------------
 
 REPO = Path(__file__).resolve().parent.parent
 # the hub's database, cookie secret and the students' home directories
 RUN = Path(os.environ.get("CLASSROOM_RUN", REPO / "classroom" / "run"))
-VENV_BIN = REPO / ".venv" / "bin"
+# the environment JupyterHub runs from (make classroom: the project's .venv) serves the students too
+VENV_BIN = Path(sys.executable).parent
+# the design cache every kernel reads (the one `make book` and `make atlas` fill)
+CACHE = os.environ.get("ROBSAT_CACHE") or str(REPO / ".cache" / "experiments")
 RUN.mkdir(parents=True, exist_ok=True)
 
 c = get_config()  # noqa: F821  (provided by JupyterHub when it reads this file)
@@ -66,10 +78,12 @@ c.JupyterHub.spawner_class = "jupyterhub.spawner.SimpleLocalProcessSpawner"
 c.SimpleLocalProcessSpawner.home_dir_template = str(RUN / "home" / "{username}")
 c.Spawner.cmd = [str(VENV_BIN / "jupyterhub-singleuser")]
 c.Spawner.default_url = OPEN_PAGE
-c.Spawner.environment = {"ROBSAT_CACHE": str(REPO / ".cache"), "PATH": f"{VENV_BIN}:{os.environ.get('PATH', '')}"}
+# PYTHONPATH: the kernels import robsat_lib from this checkout (the one the config belongs to)
+c.Spawner.environment = {"ROBSAT_CACHE": CACHE, "PYTHONPATH": str(REPO),
+                         "PATH": f"{VENV_BIN}:{os.environ.get('PATH', '')}"}
 c.Spawner.args = [f"--MappingKernelManager.cull_idle_timeout={IDLE_KERNEL_S}",
-                  "--MappingKernelManager.cull_interval=60",
-                  "--MappingKernelManager.cull_connected=True"]
+                  f"--MappingKernelManager.cull_interval={CULL_EVERY_S}",
+                  "--MappingKernelManager.cull_connected=False"]
 if os.geteuid() == 0:                        # a container run as root: Jupyter refuses root without this
     c.Spawner.args.append("--allow-root")
 # A local process cannot be capped by the hub: these are advertised to the server (and enforced
@@ -83,12 +97,13 @@ c.JupyterHub.concurrent_spawn_limit = MAX_STARTING
 
 
 def _copy_lab(spawner):
-    """Give each student their own copy of the lab notebook (edits never clash)."""
+    """Give each student their own copy of the lab app and of the lab chapter (edits never clash)."""
     home = Path(spawner.home_dir_template.format(username=spawner.user.name))
     home.mkdir(parents=True, exist_ok=True)
-    target = home / "lab.ipynb"
-    if not target.exists():
-        shutil.copy(REPO / "book" / "lab.ipynb", target)
+    for source, name in ((REPO / "classroom" / "lab_app.ipynb", "lab.ipynb"),
+                         (REPO / "book" / "lab.ipynb", "lab_chapter.ipynb")):
+        if not (home / name).exists():
+            shutil.copy(source, home / name)
     spawner.notebook_dir = str(home)
 
 
@@ -102,5 +117,6 @@ c.JupyterHub.load_roles = [{
 }]
 c.JupyterHub.services = [{
     "name": "idle-culler",
-    "command": [sys.executable, "-m", "jupyterhub_idle_culler", f"--timeout={IDLE_SERVER_S}", "--cull-every=60"],
+    "command": [sys.executable, "-m", "jupyterhub_idle_culler", f"--timeout={IDLE_SERVER_S}",
+                "--cull-every=" + str(CULL_EVERY_S)],
 }]
