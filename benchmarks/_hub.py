@@ -287,6 +287,36 @@ def mem_available_mb() -> float:
     return float("nan")
 
 
+_STAMP = r"\[\w (\d{4}-\d\d-\d\d \d\d:\d\d:\d\d\.\d+) "
+
+
+def stages(text: str, users) -> dict:
+    """Each user's way to the lab as the hub's log tells it (first page load only), seconds:
+    ``login`` (the hub's answer to the login form), ``start`` (the server's start as the hub timed
+    it), ``render`` (Voilà running the notebook and sending the page), ``connect`` (from the page
+    sent to the page's websocket to its kernel: the browser loading the page's scripts)."""
+    from datetime import datetime
+    out = {}
+    for u in users:
+        row = {}
+        m = re.search(rf"302 POST /hub/login\S* -> \S+ \({u}@[^)]*\) ([0-9.]+)ms", text)
+        if m:
+            row["login"] = float(m.group(1)) / 1e3
+        m = re.search(rf"User {u} took ([0-9.]+) seconds to start", text)
+        if m:
+            row["start"] = float(m.group(1))
+        m = re.search(rf"{_STAMP}ServerApp\] 200 GET /user/{u}/voila/render/\S+ \({u}@[^)]*\) ([0-9.]+)ms", text)
+        if m:
+            row["render"] = float(m.group(2)) / 1e3
+            w = re.search(rf"{_STAMP}ServerApp\] 101 GET /user/{u}/api/kernels/", text[m.end():])
+            if w:
+                fmt = "%Y-%m-%d %H:%M:%S.%f"
+                row["connect"] = (datetime.strptime(w.group(1), fmt) - datetime.strptime(m.group(1), fmt)
+                                  ).total_seconds()
+        out[u] = row
+    return out
+
+
 def tracebacks(text: str) -> list:
     """Each 'Traceback' block of a log: (log line before it, the block's first 12 lines)."""
     lines = text.splitlines()

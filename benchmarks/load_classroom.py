@@ -520,6 +520,14 @@ def main(argv=None):
         killed = hub.stop()
         log = hub.log_path.read_text(errors="replace") if hub.log_path.exists() else ""
         tbs = _hub.tracebacks(log)
+    if students:
+        st = _hub.stages(log, [x.name for x in students])
+        report["stages"] = {k: _median([r.get(k) for r in st.values()]) for k in ("login", "start", "render", "connect")}
+        print("the way to the lab, from the hub's log (s, median / max over the students): " + ", ".join(
+            f"{k} {report['stages'][k]:.1f} / {max((r.get(k) or 0) for r in st.values()):.1f}"
+            for k in ("login", "start", "render", "connect")) +
+            "  (login: the hub checks the password; start: the server starts; render: Voilà runs the lab and"
+            " sends the page; connect: the browser loads the page's scripts and connects to the kernel)")
         if args.keep:
             Path(args.keep).mkdir(parents=True, exist_ok=True)
             shutil.copy(hub.log_path, Path(args.keep) / "hub.log")
@@ -545,7 +553,7 @@ def main(argv=None):
         "cpu_design_s_median": _median([s.cpu_design for s in ok]),
         "cpu_theta_s_median": _median([s.cpu_theta for s in ok]),
         "kernels_gone_s": report.get("kernels_gone_s"), "servers_gone_s": report.get("servers_gone_s"),
-        "left": report.get("left"), "tracebacks": len(tbs), "killed_after_shutdown": killed,
+        "left": report.get("left"), "stages_median_s": report.get("stages"), "tracebacks": len(tbs), "killed_after_shutdown": killed,
         "js_errors": sum(len(s.errors) for s in students), "refused": sum(len(s.blocked) for s in students),
         "failures": [s.failure for s in students if s.failure], "load_before": up0, "load_after": load()}))
     return 0 if ok and len(ok) == len(students) and not tbs else 1
