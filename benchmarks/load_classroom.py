@@ -111,10 +111,6 @@ INSTALL_JS = """() => {
   document.addEventListener('keydown', e => { if (e.key === 'Enter') rs.tIn = performance.now(); }, true);
   return true;
 }"""
-SIGNATURE_JS = """() => {
-  const txt = k => { const e = document.querySelector(`[data-load-out="${k}"]`); return e ? e.innerHTML : ''; };
-  return txt('status') + '\\u0001' + txt('table') + '\\u0001' + txt('figure').length + txt('figure').slice(-4000);
-}"""
 ARM_JS = """() => { const rs = window.__loadtest; rs.tIn = null; rs.count = 0;
   const t = document.querySelector('[data-load-out="table"]'); rs.beforeTable = t ? t.innerHTML : ''; }"""
 DONE_JS = """quiet => { const rs = window.__loadtest;

@@ -72,15 +72,52 @@ def _templates():
 
 c.JupyterHub.template_paths = _templates()
 
+
+def _quick_start_spawner():
+    """SimpleLocalProcessSpawner that returns once the student's server listens.
+
+    The hub checks a new server with an exponential back-off (0.2 s, 0.4 s, … up to 5 s), so a
+    server ready after 4.4 s was found at 6.2 s: 2-4 s of every student's wait. Watching the port
+    every 0.1 s here lets the hub's first check succeed.
+    """
+    import asyncio
+
+    from jupyterhub.spawner import SimpleLocalProcessSpawner
+
+    class QuickStartSpawner(SimpleLocalProcessSpawner):
+        async def start(self):
+            ip, port = await super().start()
+            loop = asyncio.get_running_loop()
+            deadline = loop.time() + self.http_timeout
+            while loop.time() < deadline and self.proc.poll() is None:
+                try:
+                    _reader, writer = await asyncio.wait_for(asyncio.open_connection(ip, port), 2)
+                    writer.close()
+                    break
+                except (OSError, asyncio.TimeoutError):
+                    await asyncio.sleep(0.1)
+            return ip, port
+
+    return QuickStartSpawner
+
+
 # Students' servers: processes of this machine's user, one home directory each under RUN, all
 # with the project's .venv (robsat_lib installed) and one shared design cache on disk.
-c.JupyterHub.spawner_class = "jupyterhub.spawner.SimpleLocalProcessSpawner"
+try:
+    c.JupyterHub.spawner_class = _quick_start_spawner()
+except ImportError:   # read without JupyterHub installed (tests/test_classroom.py)
+    c.JupyterHub.spawner_class = "jupyterhub.spawner.SimpleLocalProcessSpawner"
 c.SimpleLocalProcessSpawner.home_dir_template = str(RUN / "home" / "{username}")
 c.Spawner.cmd = [str(VENV_BIN / "jupyterhub-singleuser")]
 c.Spawner.default_url = OPEN_PAGE
 # PYTHONPATH: the kernels import robsat_lib from this checkout (the one the config belongs to)
+# JUPYTERHUB_ACTIVITY_INTERVAL: each server tells the hub of its students' activity as often as
+# the culler looks (the default, 5 min, let a server look idle up to 5 min longer than it was)
+ACTIVITY_S = min(300, CULL_EVERY_S)
 c.Spawner.environment = {"ROBSAT_CACHE": CACHE, "PYTHONPATH": str(REPO),
-                         "PATH": f"{VENV_BIN}:{os.environ.get('PATH', '')}"}
+                         "PATH": f"{VENV_BIN}:{os.environ.get('PATH', '')}",
+                         "JUPYTERHUB_ACTIVITY_INTERVAL": str(ACTIVITY_S)}
+c.JupyterHub.last_activity_interval = ACTIVITY_S     # the proxy's record of each route, as often
 c.Spawner.args = [f"--MappingKernelManager.cull_idle_timeout={IDLE_KERNEL_S}",
                   f"--MappingKernelManager.cull_interval={CULL_EVERY_S}",
                   "--MappingKernelManager.cull_connected=False"]

@@ -75,6 +75,8 @@ def test_the_lecturer_settings_come_from_the_environment(monkeypatch):
     assert {"--MappingKernelManager.cull_idle_timeout=45", "--MappingKernelManager.cull_interval=7"} <= set(
         c.Spawner.args)
     assert "--cull-every=7" in c.JupyterHub.services[0]["command"]
+    # the servers report activity as often as the culler looks, so it never culls on stale news
+    assert c.Spawner.environment["JUPYTERHUB_ACTIVITY_INTERVAL"] == "7" and c.JupyterHub.last_activity_interval == 7
     assert c.Spawner.default_url == "/lab/tree/lab_chapter.ipynb"
 
 
