@@ -220,14 +220,34 @@ class LocalHub:
         return {u["name"]: u["servers"][""] for u in self.api("users") if u.get("servers", {}).get("")}
 
     def kernels(self, user: str):
-        """The kernels that ``user``'s server lists (``/api/kernels``, without counting as the
-        student's activity); None when the server does not answer."""
+        """The kernels that ``user``'s server lists (``/api/kernels``); None when it does not run.
+
+        Asked of the server's own port, not through the proxy: the proxy counts every request
+        on a student's route as the student's activity, and the idle culler would never stop a
+        server that the harness keeps asking; ``no_track_activity`` keeps the server's own
+        count out of it too."""
+        port = self.server_port(user)
+        if port is None:
+            return None
         try:
-            r = requests.get(f"{self.base}/user/{user}/api/kernels", params={"no_track_activity": "1"},
+            r = requests.get(f"http://127.0.0.1:{port}/user/{user}/api/kernels", params={"no_track_activity": "1"},
                              headers={"Authorization": f"token {self.token}"}, timeout=15, allow_redirects=False)
         except requests.RequestException:
             return None
         return r.json() if r.status_code == 200 else None
+
+    def server_port(self, user: str):
+        """The port ``user``'s single-user server listens on (None if it does not run)."""
+        for p in self.processes(user):
+            try:
+                if not any("jupyterhub-singleuser" in a for a in p.cmdline()):
+                    continue
+                ports = [c.laddr.port for c in p.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN]
+            except psutil.Error:
+                continue
+            if ports:
+                return ports[0]
+        return None
 
     def processes(self, user: str) -> list:
         """The recorded live processes of ``user``'s server: the single-user server and its kernels."""
