@@ -314,23 +314,30 @@ def stages(text: str, users) -> dict:
     """Each user's way to the lab as the hub's log tells it (first page load only), seconds:
     ``login`` (the hub's answer to the login form), ``start`` (the server's start as the hub timed
     it), ``render`` (Voilà running the notebook and sending the page), ``connect`` (from the page
-    sent to the page's websocket to its kernel: the browser loading the page's scripts)."""
+    sent to the page's websocket to its kernel: the browser loading the page's scripts), and
+    ``served`` (from the login form's arrival to the lab's page sent: the hub's side of the wait,
+    what a class would see on laptops of its own, before their browsers' share)."""
     from datetime import datetime
+    fmt = "%Y-%m-%d %H:%M:%S.%f"
     out = {}
     for u in users:
         row = {}
-        m = re.search(rf"302 POST /hub/login\S* -> \S+ \({u}@[^)]*\) ([0-9.]+)ms", text)
+        m = re.search(rf"{_STAMP}JupyterHub log:\d+\] 302 POST /hub/login\S* -> \S+ \({u}@[^)]*\) ([0-9.]+)ms",
+                      text)
+        t_login = None
         if m:
-            row["login"] = float(m.group(1)) / 1e3
+            row["login"] = float(m.group(2)) / 1e3
+            t_login = datetime.strptime(m.group(1), fmt).timestamp() - row["login"]
         m = re.search(rf"User {u} took ([0-9.]+) seconds to start", text)
         if m:
             row["start"] = float(m.group(1))
         m = re.search(rf"{_STAMP}ServerApp\] 200 GET /user/{u}/voila/render/\S+ \({u}@[^)]*\) ([0-9.]+)ms", text)
         if m:
             row["render"] = float(m.group(2)) / 1e3
+            if t_login is not None:
+                row["served"] = datetime.strptime(m.group(1), fmt).timestamp() - t_login
             w = re.search(rf"{_STAMP}ServerApp\] 101 GET /user/{u}/api/kernels/", text[m.end():])
             if w:
-                fmt = "%Y-%m-%d %H:%M:%S.%f"
                 row["connect"] = (datetime.strptime(w.group(1), fmt) - datetime.strptime(m.group(1), fmt)
                                   ).total_seconds()
         out[u] = row

@@ -518,12 +518,16 @@ def main(argv=None):
         tbs = _hub.tracebacks(log)
     if students:
         st = _hub.stages(log, [x.name for x in students])
-        report["stages"] = {k: _median([r.get(k) for r in st.values()]) for k in ("login", "start", "render", "connect")}
+        keys = ("login", "start", "render", "connect", "served")
+        report["stages"] = {k: _median([r.get(k) for r in st.values()]) for k in keys}
+        report["served_s"] = sorted(r["served"] for r in st.values() if "served" in r)
         print("the way to the lab, from the hub's log (s, median / max over the students): " + ", ".join(
-            f"{k} {report['stages'][k]:.1f} / {max((r.get(k) or 0) for r in st.values()):.1f}"
-            for k in ("login", "start", "render", "connect")) +
+            f"{k} {report['stages'][k]:.1f} / {max((r.get(k) or 0) for r in st.values()):.1f}" for k in keys) +
             "  (login: the hub checks the password; start: the server starts; render: Voilà runs the lab and"
-            " sends the page; connect: the browser loads the page's scripts and connects to the kernel)")
+            " sends the page; connect: the browser loads the page's scripts and connects to the kernel;"
+            " served: from the login form's arrival to the lab's page sent, the hub's side of page ready)")
+        if report["served_s"]:
+            print("  served, per student (s): " + ", ".join(f"{x:.1f}" for x in report["served_s"]))
         if args.keep:
             Path(args.keep).mkdir(parents=True, exist_ok=True)
             shutil.copy(hub.log_path, Path(args.keep) / "hub.log")
@@ -549,7 +553,7 @@ def main(argv=None):
         "cpu_design_s_median": _median([s.cpu_design for s in ok]),
         "cpu_theta_s_median": _median([s.cpu_theta for s in ok]),
         "kernels_gone_s": report.get("kernels_gone_s"), "servers_gone_s": report.get("servers_gone_s"),
-        "left": report.get("left"), "stages_median_s": report.get("stages"), "tracebacks": len(tbs), "killed_after_shutdown": killed,
+        "left": report.get("left"), "stages_median_s": report.get("stages"), "served_s": report.get("served_s"), "tracebacks": len(tbs), "killed_after_shutdown": killed,
         "js_errors": sum(len(s.errors) for s in students), "refused": sum(len(s.blocked) for s in students),
         "failures": [s.failure for s in students if s.failure], "load_before": up0, "load_after": load()}))
     return 0 if ok and len(ok) == len(students) and not tbs else 1

@@ -16,9 +16,11 @@ ADMINS = set(filter(None, os.environ.get("CLASSROOM_ADMINS", "lecturer").split("
 # Students sign up with a username and a password; an admin authorises each new account at
 # /hub/authorize. Set CLASSROOM_OPEN_SIGNUP=1 only on a network that only the class can reach.
 OPEN_SIGNUP = os.environ.get("CLASSROOM_OPEN_SIGNUP", "0") == "1"
-# How many students' servers may run at once, and how many may start at the same moment. A class
-# logs in at once: a student over MAX_STARTING gets "Too many users trying to log in right now. Try
-# again in 60 seconds", so by default the whole class may start together (a start costs ~6 CPU s).
+# How many students' servers may run at once, and how many start at the same moment (the others
+# wait their turn on the "server starting" page; nobody is turned away with "too many users").
+# By default a class that logs in together starts together: measured with 10 students on 2
+# cores, that served the tenth page sooner than starting 2 at a time (the starts wait on the hub
+# as much as on the processors).
 MAX_SERVERS = int(os.environ.get("CLASSROOM_MAX_SERVERS", "30"))
 MAX_STARTING = int(os.environ.get("CLASSROOM_MAX_STARTING", str(MAX_SERVERS)))
 # A student's server with no activity for this long (s) is stopped (its memory is freed). A kernel
@@ -73,38 +75,44 @@ def _templates():
 c.JupyterHub.template_paths = _templates()
 
 
-def _quick_start_spawner():
-    """SimpleLocalProcessSpawner that returns once the student's server listens.
+def _queued_spawner(at_once):
+    """SimpleLocalProcessSpawner that starts ``at_once`` servers at a time and returns once each listens.
 
-    The hub checks a new server with an exponential back-off (0.2 s, 0.4 s, … up to 5 s), so a
-    server ready after 4.4 s was found at 6.2 s: 2-4 s of every student's wait. Watching the port
-    every 0.1 s here lets the hub's first check succeed.
+    Beyond ``at_once`` a start waits its turn (JupyterHub's own limit would answer "too many
+    users, try again in 60 s"). The hub checks a new server with an exponential back-off (0.2 s,
+    0.4 s, … up to 5 s): a server ready after 4.4 s was found at 6.2 s. Watching its port every
+    0.1 s here lets the hub's first check succeed.
     """
     import asyncio
 
     from jupyterhub.spawner import SimpleLocalProcessSpawner
 
-    class QuickStartSpawner(SimpleLocalProcessSpawner):
+    class QueuedSpawner(SimpleLocalProcessSpawner):
+        _turns = None                                 # one asyncio.Semaphore for the whole hub
+
         async def start(self):
-            ip, port = await super().start()
-            loop = asyncio.get_running_loop()
-            deadline = loop.time() + self.http_timeout
-            while loop.time() < deadline and self.proc.poll() is None:
-                try:
-                    _reader, writer = await asyncio.wait_for(asyncio.open_connection(ip, port), 2)
-                    writer.close()
-                    break
-                except (OSError, asyncio.TimeoutError):
-                    await asyncio.sleep(0.1)
+            if QueuedSpawner._turns is None:
+                QueuedSpawner._turns = asyncio.Semaphore(at_once)
+            async with QueuedSpawner._turns:
+                ip, port = await super().start()
+                loop = asyncio.get_running_loop()
+                deadline = loop.time() + self.http_timeout
+                while loop.time() < deadline and self.proc.poll() is None:
+                    try:
+                        _reader, writer = await asyncio.wait_for(asyncio.open_connection(ip, port), 2)
+                        writer.close()
+                        break
+                    except (OSError, asyncio.TimeoutError):
+                        await asyncio.sleep(0.1)
             return ip, port
 
-    return QuickStartSpawner
+    return QueuedSpawner
 
 
 # Students' servers: processes of this machine's user, one home directory each under RUN, all
 # with the project's .venv (robsat_lib installed) and one shared design cache on disk.
 try:
-    c.JupyterHub.spawner_class = _quick_start_spawner()
+    c.JupyterHub.spawner_class = _queued_spawner(MAX_STARTING)
 except ImportError:   # read without JupyterHub installed (tests/test_classroom.py)
     c.JupyterHub.spawner_class = "jupyterhub.spawner.SimpleLocalProcessSpawner"
 c.SimpleLocalProcessSpawner.home_dir_template = str(RUN / "home" / "{username}")
@@ -127,10 +135,10 @@ if os.geteuid() == 0:                        # a container run as root: Jupyter 
 # by container spawners such as DockerSpawner), not enforced here. One lab kernel needs ~400 MB.
 c.Spawner.mem_limit = "1G"
 c.Spawner.cpu_limit = 1.0
-c.Spawner.start_timeout = 120
 c.Spawner.http_timeout = 90
 c.JupyterHub.active_server_limit = MAX_SERVERS
-c.JupyterHub.concurrent_spawn_limit = MAX_STARTING
+c.JupyterHub.concurrent_spawn_limit = MAX_SERVERS      # waiting in turn (the spawner), never refused
+c.Spawner.start_timeout = 120 + 10 * MAX_SERVERS // max(MAX_STARTING, 1)   # a turn at the end of the queue
 
 
 def _copy_lab(spawner):

@@ -51,6 +51,7 @@ def test_servers_are_limited_culled_and_open_on_the_lab(monkeypatch):
     c = _load(monkeypatch=monkeypatch)
     assert c.JupyterHub.active_server_limit == 30
     assert c.JupyterHub.concurrent_spawn_limit == 30      # a class that logs in at once is not turned away
+    assert c.Spawner.start_timeout >= 120
     culler = [s for s in c.JupyterHub.services if s["name"] == "idle-culler"]
     assert culler and "--timeout=1800" in culler[0]["command"] and "--cull-every=60" in culler[0]["command"]
     role = [r for r in c.JupyterHub.load_roles if "idle-culler" in r["services"]][0]
@@ -71,7 +72,7 @@ def test_the_lecturer_settings_come_from_the_environment(monkeypatch):
                "CLASSROOM_OPEN_PAGE": "/lab/tree/lab_chapter.ipynb"}, monkeypatch)
     assert c.JupyterHub.ip == "10.0.0.5" and c.JupyterHub.hub_ip == "127.0.0.1"
     assert c.JupyterHub.active_server_limit == 12 and c.Authenticator.admin_users == {"ada", "alan"}
-    assert c.JupyterHub.concurrent_spawn_limit == 3
+    assert c.JupyterHub.concurrent_spawn_limit == 12 and c.Spawner.start_timeout == 120 + 10 * 12 // 3
     assert {"--MappingKernelManager.cull_idle_timeout=45", "--MappingKernelManager.cull_interval=7"} <= set(
         c.Spawner.args)
     assert "--cull-every=7" in c.JupyterHub.services[0]["command"]
