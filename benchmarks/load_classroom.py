@@ -97,7 +97,7 @@ THETA_VALUES = (0.1, 0.2, 0.3, -0.1, -0.2, 0.15, -0.3, 0.25, -0.15, 0.05)  # θ1
 READY_JS = """() => !!document.querySelector('.robsat-status') && !!document.querySelector('table.robsat-peaks')
   && [...document.querySelectorAll('.widget-slider')].some(e => e.textContent.includes('θ_e'))"""
 INSTALL_JS = """() => {
-  const box = el => el && el.closest('.widget-html');
+  const box = el => el && (el.closest('.widget-html') || el.parentElement);
   const status = box(document.querySelector('.robsat-status'));
   const table = box(document.querySelector('table.robsat-peaks'));
   const figure = [...document.querySelectorAll('.widget-html')].find(e => e.querySelector('svg'));
@@ -177,6 +177,8 @@ async def _open_lab(page, hub, st, deadline):
                 text = await page.inner_text("body", timeout=2000)
             except Exception:
                 continue
+            if "Spawn failed" in text or "Internal Server Error" in text or "Server not running" in text:
+                raise RuntimeError(f"the hub could not start the server: {' '.join(text.split())[:300]}")
             if "Too many users" in text or "429" in text[:200]:
                 st.retries += 1
                 await asyncio.sleep(3)
@@ -376,10 +378,8 @@ def _watch(hub, names, args, report):
             break
         time.sleep(args.poll)
     report["left"] = rows
-    first = lambda col: next((r[0] for r in rows if r[col] == 0), None)  # noqa: E731
     report["kernels_gone_s"] = next((r[0] for r in rows if r[1] == 0 and r[3] == 0), None)
     report["servers_gone_s"] = next((r[0] for r in rows if r[2] == 0 and r[4] == 0), None)
-    del first
 
 
 def _print_report(args, settings, students, report):
@@ -409,7 +409,8 @@ def _print_report(args, settings, students, report):
     rd = [x for s in ok for x in s.design_reported if x is not None]
     rt = [x for s in ok for x in s.theta_reported if x is not None]
     if rd or rt:
-        print(f"  the status line's own update time (ms): design median {_median(rd):.0f}, θ median {_median(rt):.0f}")
+        print(f"  the status line's own update time (ms): design median {_median(rd):.0f}, "
+              f"θ median {_median(rt):.0f}")
     if ok:
         print(f"memory per student (single-user server + kernel, MB): RSS median {_median([s.rss for s in ok]):.0f} "
               f"(kernel {_median([s.kernel_rss for s in ok]):.0f}), PSS median {_median([s.pss for s in ok]):.0f}; "
@@ -538,7 +539,8 @@ def main(argv=None):
     for before, block in tbs[:5]:
         print(f"  after: {before[:160]}\n    " + block.replace("\n", "\n    "))
     print(f"processes still alive after the hub's shutdown, ended by id: {killed or 'none'}")
-    print(f"{load()} (after); uptime after: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
+    up1 = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    print(f"{load()} (after); uptime after: {up1}")
     ok = [s for s in students if not s.failure]
     ready = sorted(s.ready_s for s in ok)
     print(json.dumps({
@@ -553,10 +555,12 @@ def main(argv=None):
         "cpu_design_s_median": _median([s.cpu_design for s in ok]),
         "cpu_theta_s_median": _median([s.cpu_theta for s in ok]),
         "kernels_gone_s": report.get("kernels_gone_s"), "servers_gone_s": report.get("servers_gone_s"),
-        "left": report.get("left"), "stages_median_s": report.get("stages"), "served_s": report.get("served_s"), "tracebacks": len(tbs), "killed_after_shutdown": killed,
+        "left": report.get("left"), "stages_median_s": report.get("stages"), "served_s": report.get("served_s"),
+        "tracebacks": len(tbs), "killed_after_shutdown": killed,
         "js_errors": sum(len(s.errors) for s in students), "refused": sum(len(s.blocked) for s in students),
-        "failures": [s.failure for s in students if s.failure], "load_before": up0, "load_after": load()}))
-    return 0 if ok and len(ok) == len(students) and not tbs else 1
+        "failures": [s.failure for s in students if s.failure], "load_before": up0, "load_after": up1}))
+    # exit 1: a student who did not get through, a traceback in a log, or a kernel left at the end
+    return 0 if ok and len(ok) == len(students) and not tbs and report.get("kernels_gone_s") is not None else 1
 
 
 if __name__ == "__main__":
