@@ -226,20 +226,29 @@ def test_svg_panels_and_peak_table_render_numbers():
 
 
 def test_twin_html_embeds_the_grid_and_loads_plotly_locally(fake):
-    grid = L.twin_grid.uncached(theta_e_values=(0.2, 0.8), mu_a_values=(1e3, 1e5),
+    grid = L.twin_grid.uncached(theta_e_values=(0.2, 0.4, 0.8), mu_a_values=(1e3, 5e5), lmis_values=("relaxed",),
                                 theta_cases=(("nominal", 0.0), ("θ = +0.4", 0.4)),
                                 designer=fake, progress=False, h=2e-3)
-    assert grid["designs"][1][0]["status"] == "infeasible" and grid["prop"][1][0][0] is None
-    assert grid["designs"][0][1]["status"] == "certified" and grid["prop"][0][1][1] is not None
+    # the fake certifies up to θ_e = 0.6 with a gain that does not depend on μ_a: one run per θ_e
+    assert grid["designs"][2][0][0]["status"] == "infeasible" and grid["law"][2][0] == [-1, -1]
+    assert grid["designs"][0][0][1]["status"] == "certified" and grid["law"][0][0] == [0, 0]
+    assert len(grid["prop"][0][0]) == 1 and grid["prop"][0][0][0][1] is not None
     page = L.twin_html(grid, plotly_src="vendor/plotly.min.js")
     assert '"vendor/plotly.min.js"' in page and not re.search(r"https?://", page)
     fig = json.loads(re.search(r"var fig = (\{.*?\});\n", page, re.S).group(1))
-    assert [len(s["steps"]) for s in fig["layout"]["sliders"]] == [2, 2, 2]
+    assert [len(s["steps"]) for s in fig["layout"]["sliders"]] == [3, 2, 1, 2]
     assert all(st["method"] == "skip" for s in fig["layout"]["sliders"] for st in s["steps"])
     assert len(fig["data"]) == 8
+    # it opens on the paper's design, θ_e = 0.4 and μ_a = 5e5, on the nominal plant
+    assert [s["active"] for s in fig["layout"]["sliders"]] == [1, 1, 0, 0]
+    data = json.loads(re.search(r"data = (\{.*?\}), L = data.labels;", page, re.S).group(1))
+    # a plant at θ = 0.4 is outside the box |θ_i| ≤ 0.2, not outside 0.4 or 0.8; the nominal never
+    assert [bool(f) for f in data["labels"]["outside"][0]] == [False, True]
+    assert not any(data["labels"]["outside"][1]) and not any(data["labels"]["outside"][2])
+    assert "outside the design box" in data["labels"]["outside"][0][1]
     # quantisation round trip is within 1/32767 of the peak
-    q, s = L._quantize(grid["prop"][0][1][0].drift1)
-    y = grid["prop"][0][1][0].drift1
+    y = grid["prop"][0][0][0][0].drift1
+    q, s = L._quantize(y)
     assert np.max(np.abs(q * s - y)) <= np.max(np.abs(y)) / 32767 + 1e-15
 
 

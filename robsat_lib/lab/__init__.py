@@ -1,6 +1,6 @@
 """The interactive lab: Theorem 1 re-solved and the building re-simulated from sliders.
 
-Two faces of one experiment, in four modules:
+Two faces of one experiment, in five modules:
 
 * :mod:`.model` — kernel-free: a :class:`Settings` (θ, θ_e, μ_a, δ/δ_max, normalisation, LMIs,
   record) becomes a :class:`LabState` (design, runs, what to show), with the caches; the
@@ -8,8 +8,10 @@ Two faces of one experiment, in four modules:
 * :mod:`.render` — the hand-written SVG panels (as Figs. 2 and 3), the peak table and the
   status line, as HTML strings.
 * :mod:`.widgets` — :class:`Lab`, ipywidgets built from ``system.parameter_names`` (any K).
-* :mod:`.twin` — the kernel-free twin for the rendered book: plotly sliders over a grid
-  precomputed at build time, its script in the package data file ``twin.js``.
+* :mod:`.atlas` — the design atlas: every design the controls reach, solved once into a
+  read-only store on disk (``make atlas``), which the lab reads before it solves.
+* :mod:`.twin` — the kernel-free twin for the rendered book: plotly sliders over the atlas's
+  designs and their simulations, its script in the package data file ``twin.js``.
 
 Homogeneity: (19)-(20) are homogeneous in (P, N_i, M_a), so under a scale-free normalisation
 (``"min_trace"``) the gain δ·BᵀP0 at δ = f·δ_max depends on the *shape* of M_a only, not on
@@ -21,10 +23,11 @@ See docs/design.md for the pipeline and the numerics.
 References: eqs. (3), (16), (19), (20), (25)-(27) and Figs. 2-3 of Lim, Park & Moon.
 """
 from .designs import (LMI_LABELS, MA_SHAPES, NORMALIZATION_LABELS, PAPER_MA, RECORD_LABELS, STATUS_COLORS,
-                      Design, _paper_building, delta_max_exact, ma_shape, theorem1_design)
+                      Design, DesignClass, _paper_building, delta_max_exact, lab_design, ma_shape, theorem1_design)
 from .model import FREE_DECAY, PLOT_STEP, LabModel, LabState, Run, Settings, simulate_run
 from .render import peak_table_html, svg_panels
-from .twin import _quantize, twin_figure, twin_grid, twin_html
+from .twin import TWIN_CASES, _quantize, twin_figure, twin_grid, twin_html
+from .atlas import AtlasGrid, build_atlas, lookup
 from .widgets import Lab
 
 _run = simulate_run   # the name benchmarks/bench_lab.py uses
@@ -32,4 +35,5 @@ _run = simulate_run   # the name benchmarks/bench_lab.py uses
 __all__ = ["Design", "Run", "Lab", "LabModel", "LabState", "Settings", "theorem1_design", "delta_max_exact",
            "simulate_run", "ma_shape", "MA_SHAPES", "NORMALIZATION_LABELS", "LMI_LABELS", "RECORD_LABELS",
            "STATUS_COLORS", "FREE_DECAY", "PLOT_STEP", "twin_grid", "twin_figure", "twin_html", "svg_panels",
-           "peak_table_html", "PAPER_MA"]
+           "peak_table_html", "PAPER_MA", "DesignClass", "lab_design", "AtlasGrid", "build_atlas", "lookup",
+           "TWIN_CASES"]

@@ -1,9 +1,10 @@
 /* The kernel-free twin's slider script (robsat_lib.lab.twin.twin_html fills it in with Python's
    percent-formatting: id, data, fig, src; this comment is dropped). It decodes the packed int16
-   traces and swaps them into the plotly figure when a slider moves. */
+   traces, swaps them into the plotly figure when a slider moves (θ_e, μ_a, LMIs, plant) and
+   writes the title as robsat_lib.lab.twin._title does, flagging a plant outside the design box. */
 
 (function () {
-  var id = %(id)s, data = %(data)s;
+  var id = %(id)s, data = %(data)s, L = data.labels;
   function dec(pair) {
     var bin = atob(pair[0]), n = bin.length / 2, out = new Array(n), s = pair[1];
     for (var k = 0; k < n; k++) {
@@ -13,20 +14,33 @@
     }
     return out;
   }
+  function title(i, j, l, c, p) {
+    var d = L.designs[i][l][j];
+    var text = 'design |θ_i| ≤ ' + L.te[i] + ', μ_a = ' + L.mu[j] + ' (' + L.shape + '), ' + L.lmis[l] +
+      '; plant: ' + L.cases[c];
+    var flag = L.outside[i][c];
+    if (flag) text += "<br><span style='color:#b42318'><b>⚠ " + flag + '</b></span>';
+    if (d[0] !== 'certified' || !p) return text + '<br>' + d[0].toUpperCase() + ': no controller (traces: no control, LQR)';
+    return text + '<br>CERTIFIED, δ_max = ' + d[1] + ', gain ‖δ_max·BᵀP0‖ = ' + d[2] +
+      '; robust saturation peaks: d₁ ' + p.peaks[0] + ' cm, ẍ_a3 ' + p.peaks[1] + ' m/s², |u| ' + p.peaks[2] + ' N';
+  }
   function wire(gd) {
-    var idx = {te: data.i0, mu: data.j0, th: data.c0};
+    var idx = {te: data.i0, mu: data.j0, lm: data.l0, th: data.c0};
     gd.on('plotly_sliderchange', function (e) {
       var kv = String(e.step.value).split(':');
       idx[kv[0]] = parseInt(kv[1], 10);
-      var b = data.base[idx.th], p = data.prop[idx.te][idx.mu][idx.th];
+      var b = data.base[idx.th], g = data.law[idx.te][idx.lm][idx.mu];
+      var p = g < 0 ? null : data.prop[idx.te][idx.lm][g][idx.th];
       var empty = [];
       var ys = [dec(b.drift1), dec(b.lqr.drift1), p ? dec(p.drift1) : empty,
                 dec(b.acc3), dec(b.lqr.acc3), p ? dec(p.acc3) : empty,
                 dec(b.lqr.force), p ? dec(p.force) : empty];
       Plotly.restyle(gd, {y: ys}, [0, 1, 2, 3, 4, 5, 6, 7]);
-      Plotly.relayout(gd, {'title.text': data.titles[idx.te][idx.mu][idx.th]});
-      gd.setAttribute('data-twin-state', idx.te + ',' + idx.mu + ',' + idx.th);
+      Plotly.relayout(gd, {'title.text': title(idx.te, idx.mu, idx.lm, idx.th, p)});
+      gd.setAttribute('data-twin-state', [idx.te, idx.mu, idx.lm, idx.th].join(','));
+      gd.setAttribute('data-twin-outside', L.outside[idx.te][idx.th] ? '1' : '0');
     });
+    gd.setAttribute('data-twin-outside', L.outside[data.i0][data.c0] ? '1' : '0');
     gd.setAttribute('data-twin-ready', '1');
   }
   function draw() {

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..paper import PGA_G, U_MAX
 from . import render
-from .designs import LMI_LABELS, NORMALIZATION_LABELS, RECORD_LABELS
+from .designs import (DELTA_FRACTION_SLIDER, LMI_LABELS, MU_A_SLIDER, NORMALIZATION_LABELS, RECORD_LABELS,
+                      THETA_E_SLIDER, THETA_SLIDER)
 from .model import LabModel, Settings
 
 __all__ = ["Lab", "build_controls", "link_groups"]
@@ -45,16 +46,16 @@ def build_controls(W, names, groups, s: Settings) -> SimpleNamespace:
         eq = "=".join(f"θ{i + 1}" for i in group)
         return W.Checkbox(value=False, description=f"link {what} ({eq})", indent=False, disabled=len(group) < 2)
     return SimpleNamespace(
-        theta=[slider(value=0.0, min=-0.9, max=1.5, step=0.05, description=f"θ{i + 1} ({nm})")
+        theta=[slider(value=0.0, **THETA_SLIDER, description=f"θ{i + 1} ({nm})")
                for i, nm in enumerate(names)],
         link_k=link("stiffness", groups[0]), link_c=link("damping", groups[1]),
-        theta_e=slider(value=s.theta_e, min=0.05, max=1.0, step=0.05, description="θ_e (box)"),
-        mu_a=slider(W.FloatLogSlider, ".3g", value=s.mu_a, base=10, min=0, max=7, step=0.25, description="μ_a"),
+        theta_e=slider(value=s.theta_e, **THETA_E_SLIDER, description="θ_e (box)"),
+        mu_a=slider(W.FloatLogSlider, ".3g", value=s.mu_a, **MU_A_SLIDER, description="μ_a"),
         ma_shape=menu({"identity": "M_a = μ_a·I", "paper": "M_a = μ_a·diag(1,1,1,1e-3,1e-3,1e-3)"}, s.ma_shape,
                       "shape"),
         paper_button=W.Button(description="paper's M_a = diag(5e5,5e5,5e5,5e2,5e2,5e2)",
                               layout=W.Layout(width="330px")),
-        delta_fraction=slider(value=s.delta_fraction, min=0.05, max=1.0, step=0.05, description="δ / δ_max"),
+        delta_fraction=slider(value=s.delta_fraction, **DELTA_FRACTION_SLIDER, description="δ / δ_max"),
         normalization=menu(NORMALIZATION_LABELS, s.normalization, "P"), lmis=menu(LMI_LABELS, s.lmis, "LMIs"),
         record=menu(RECORD_LABELS, s.record, "record"),
         status=W.HTML(layout=W.Layout(width="760px")), figure=W.HTML(layout=W.Layout(width="770px")),
