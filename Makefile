@@ -19,7 +19,7 @@ LOCK_FLAGS := --generate-hashes --allow-unsafe --strip-extras --extra book --ext
 	--no-emit-index-url --no-emit-find-links --no-emit-trusted-host
 LOCK_ARGS ?=
 
-.PHONY: book test unit notebooks browser lab voila classroom bench clean vendor chromium lock
+.PHONY: book test unit notebooks browser lab voila classroom atlas bench clean vendor chromium lock
 
 # (Re)create the virtual environment when the lock or pyproject.toml changes: the exact
 # versions of the lock (hashes checked), then robsat_lib itself, editable, without
@@ -113,6 +113,15 @@ classroom/node_modules/.bin/configurable-http-proxy: classroom/package.json clas
 	touch $@
 classroom: $(CLASSROOM_STAMP) classroom/node_modules/.bin/configurable-http-proxy
 	cd classroom && ../$(VENV)/bin/jupyterhub -f jupyterhub_config.py
+
+# The design atlas: every design the lab's controls reach (robsat_lib/lab/atlas.py), solved once
+# into .cache/atlas (or $ROBSAT_ATLAS) by ATLAS_WORKERS processes; the lab then reads a design move
+# from disk instead of solving it. An interrupted run resumes where it stopped, and a change of the
+# design code starts a new atlas. On a dask cluster: `.venv/bin/python -m robsat_lib.lab.atlas --scheduler
+# tcp://HOST:8786`. The book needs only the twin's part, which its lab chapter builds itself.
+ATLAS_WORKERS ?= 2
+atlas: $(STAMP)
+	$(PY) -m robsat_lib.lab.atlas --workers $(ATLAS_WORKERS)
 
 bench: $(STAMP)
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done

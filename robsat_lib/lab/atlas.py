@@ -67,7 +67,7 @@ from .designs import (LMI_LABELS, MA_SHAPES, MU_A_SLIDER, NORMALIZATION_LABELS, 
                       Design, DesignClass, class_key, derive_design, lab_design, ma_shape)
 
 __all__ = ["AtlasGrid", "AtlasReport", "AtlasBuildError", "build_atlas", "lookup", "atlas_root", "atlas_dir",
-           "atlas_version", "slider_values", "compute_class", "read_index", "main"]
+           "atlas_version", "slider_values", "compute_class", "read_index", "clear_read_cache", "main"]
 
 FORMAT = 1
 _PACKAGE = Path(__file__).resolve().parents[1]
@@ -299,6 +299,11 @@ def _read(path: str, mtime_ns: int, size: int):
     if not _valid(rec, atlas_version()):
         return None
     return _class_of(rec), {tuple(r["Ma"]): r for r in rec["designs"]}, rec
+
+
+def clear_read_cache():
+    """Forget the class files read so far in this process (the next lookup reads from disk)."""
+    _read.cache_clear()
 
 
 def _load(path: Path):

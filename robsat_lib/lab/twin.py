@@ -32,7 +32,7 @@ from .designs import ma_shape as ma_shape_of
 from .model import Settings, simulate_run
 from .render import _COLORS
 
-__all__ = ["twin_grid", "twin_figure", "twin_html", "TWIN_CASES"]
+__all__ = ["twin_grid", "twin_figure", "twin_html", "outside_flags", "TWIN_CASES"]
 
 #: the plants of the twin: the nominal building, Table 4's ±0.4 on every θ_i and Fig. 3's mix
 TWIN_CASES = (("nominal", (0.0,) * 6), ("all θ_i = +0.4", (0.4,) * 6), ("all θ_i = −0.4", (-0.4,) * 6),
@@ -172,8 +172,8 @@ def _opening(grid) -> tuple:
             lm.index(synthesis.PAPER_LMIS) if synthesis.PAPER_LMIS in lm else 0, 0)
 
 
-def _outside(grid) -> list:
-    """``outside[i][c]``: the flag text when plant c leaves the box |θ_i| ≤ θ_e[i], else ""."""
+def outside_flags(grid) -> list:
+    """``flags[i][c]``: the flag text when plant c leaves the box |θ_i| ≤ θ_e[i], else ""."""
     out = []
     for te in grid["theta_e"]:
         row = []
@@ -192,7 +192,7 @@ def _labels(grid) -> dict:
     shape = "the paper's shape of M_a" if grid["ma_shape"] == "paper" else f"M_a shape {grid['ma_shape']}"
     return {"te": [f"{v:g}" for v in grid["theta_e"]], "mu": [f"{v:.3g}" for v in grid["mu_a"]], "shape": shape,
             "lmis": [_LMI_SHORT.get(k, k) for k in grid["lmis"]], "cases": list(grid["cases"]),
-            "designs": status, "outside": _outside(grid)}
+            "designs": status, "outside": outside_flags(grid)}
 
 
 def _title(lab, i, j, l, c, peaks) -> str:
