@@ -27,7 +27,6 @@ from .designs import (LMI_LABELS, MA_SHAPES, NORMALIZATION_LABELS, PAPER_MA, REC
 from .model import FREE_DECAY, PLOT_STEP, LabModel, LabState, Run, Settings, simulate_run
 from .render import peak_table_html, svg_panels
 from .twin import TWIN_CASES, _quantize, twin_figure, twin_grid, twin_html
-from .atlas import AtlasGrid, build_atlas, lookup
 from .widgets import Lab
 
 _run = simulate_run   # the name benchmarks/bench_lab.py uses
@@ -37,3 +36,11 @@ __all__ = ["Design", "Run", "Lab", "LabModel", "LabState", "Settings", "theorem1
            "STATUS_COLORS", "FREE_DECAY", "PLOT_STEP", "twin_grid", "twin_figure", "twin_html", "svg_panels",
            "peak_table_html", "PAPER_MA", "DesignClass", "lab_design", "AtlasGrid", "build_atlas", "lookup",
            "TWIN_CASES"]
+
+
+def __getattr__(name):
+    # the atlas is imported when first asked for, so `python -m robsat_lib.lab.atlas` runs it once
+    if name in ("AtlasGrid", "build_atlas", "lookup"):
+        from . import atlas
+        return getattr(atlas, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

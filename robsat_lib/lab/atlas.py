@@ -609,4 +609,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run the package's module, not this __main__ copy, so that workers get its compute_class
+    from robsat_lib.lab.atlas import main as _main
+    sys.exit(_main())
