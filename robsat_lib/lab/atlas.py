@@ -483,7 +483,7 @@ def _as_executor(executor, workers):
 
 
 def build_atlas(executor=None, *, grid: AtlasGrid | None = None, path=None, workers: int | None = None,
-                progress: bool = True, desc: str = "design atlas") -> AtlasReport:
+                progress: bool = True, desc: str = "design atlas", leave: bool = True) -> AtlasReport:
     """Compute every class of ``grid`` not yet on disk and store it (resumable).
 
     Parameters
@@ -500,7 +500,8 @@ def build_atlas(executor=None, *, grid: AtlasGrid | None = None, path=None, work
     workers : int, optional
         Size of the default process pool (default min(2, cpu_count)); only without ``executor``.
     progress : bool
-        A tqdm bar over the classes (those already present count as done).
+        A tqdm bar over the classes (those already present count as done); ``desc`` labels it and
+        ``leave=False`` removes it when done.
 
     Returns
     -------
@@ -526,7 +527,7 @@ def build_atlas(executor=None, *, grid: AtlasGrid | None = None, path=None, work
     tasks = grid.tasks()
     todo = [t for t in tasks if not _present(d, t)]
     skipped, built, failed, worker_time, statuses = len(tasks) - len(todo), 0, [], 0.0, {}
-    bar = tqdm(total=len(tasks), initial=skipped, desc=desc, unit="class", disable=not progress)
+    bar = tqdm(total=len(tasks), initial=skipped, desc=desc, unit="class", disable=not progress, leave=leave)
     futures, refused, interrupted = {}, None, False
     try:
         for task in todo:

@@ -60,7 +60,7 @@ def _ensure_atlas(theta_e, mu_a, lmis, ma_shape, normalization, progress):
     from .atlas import AtlasBuildError, AtlasGrid, build_atlas
     grid = AtlasGrid(theta_e, mu_a, shapes=(ma_shape,), normalizations=(normalization,), lmis=tuple(lmis))
     try:
-        build_atlas(grid=grid, progress=progress, desc="twin's atlas")
+        build_atlas(grid=grid, progress=progress, desc="twin's atlas", leave=False)
     except (AtlasBuildError, OSError) as exc:   # the designer below then solves what is missing
         warnings.warn(f"the design atlas could not be built ({exc}); the twin solves its designs live")
 
