@@ -22,7 +22,7 @@
     if (flag) text += "<br><span style='color:#b42318'><b>⚠ " + flag + '</b></span>';
     if (d[0] !== 'certified' || !p) return text + '<br>' + d[0].toUpperCase() + ': no controller (traces: no control, LQR)';
     return text + '<br>CERTIFIED, δ_max = ' + d[1] + ', gain ‖δ_max·BᵀP0‖ = ' + d[2] +
-      '; robust saturation peaks: d₁ ' + p.peaks[0] + ' cm, ẍ_a3 ' + p.peaks[1] + ' m/s², |u| ' + p.peaks[2] + ' N';
+      '<br>robust saturation peaks: d₁ ' + p.peaks[0] + ' cm, ẍ_a3 ' + p.peaks[1] + ' m/s², |u| ' + p.peaks[2] + ' N';
   }
   function wire(gd) {
     var idx = {te: data.i0, mu: data.j0, lm: data.l0, th: data.c0};

@@ -36,7 +36,7 @@ __all__ = ["twin_grid", "twin_figure", "twin_html", "outside_flags", "TWIN_CASES
 
 #: the plants of the twin: the nominal building, Table 4's ±0.4 on every θ_i and Fig. 3's mix
 TWIN_CASES = (("nominal", (0.0,) * 6), ("all θ_i = +0.4", (0.4,) * 6), ("all θ_i = −0.4", (-0.4,) * 6),
-              ("Fig. 3: k +40 %, c −40 %", tuple(FIG3_THETA)))
+              ("Fig. 3", tuple(FIG3_THETA)))
 _LMI_SHORT = {"exact": "Theorem 1's LMIs (13), (15), (19)", "relaxed": "Remark 2's LMIs (25)-(27)"}
 _GAIN_RTOL = 1e-9    # two gains this close give the same simulation to rounding: one run serves both
 
@@ -190,8 +190,10 @@ def _labels(grid) -> dict:
     status = [[[[d["status"], f"{d['delta_max']:.4g}", f"{d['gain']:.4g}"] for d in col] for col in row]
               for row in grid["designs"]]
     shape = "the paper's shape of M_a" if grid["ma_shape"] == "paper" else f"M_a shape {grid['ma_shape']}"
+    cases = [c if len(set(th)) == 1 else f"{c}, θ = ({', '.join(f'{v:+g}' for v in th)})"
+             for c, th in zip(grid["cases"], grid["case_theta"])]
     return {"te": [f"{v:g}" for v in grid["theta_e"]], "mu": [f"{v:.3g}" for v in grid["mu_a"]], "shape": shape,
-            "lmis": [_LMI_SHORT.get(k, k) for k in grid["lmis"]], "cases": list(grid["cases"]),
+            "lmis": [_LMI_SHORT.get(k, k) for k in grid["lmis"]], "cases": cases,
             "designs": status, "outside": outside_flags(grid)}
 
 
@@ -205,7 +207,7 @@ def _title(lab, i, j, l, c, peaks) -> str:
         text += f"<br><span style='color:#b42318'><b>⚠ {flag}</b></span>"
     if st != "certified" or peaks is None:
         return text + f"<br>{st.upper()}: no controller (traces: no control, LQR)"
-    return (text + f"<br>CERTIFIED, δ_max = {dm}, gain ‖δ_max·BᵀP0‖ = {gain}; robust saturation peaks: "
+    return (text + f"<br>CERTIFIED, δ_max = {dm}, gain ‖δ_max·BᵀP0‖ = {gain}<br>robust saturation peaks: "
             f"d₁ {peaks[0]} cm, ẍ_a3 {peaks[1]} m/s², |u| {peaks[2]} N")
 
 
@@ -243,19 +245,20 @@ def twin_figure(grid, i0=None, j0=None, l0=None, c0=None):
     fig.update_xaxes(title_text="time (s)", row=3, col=1)
     lab = _labels(grid)
 
-    def slider(key, labels, active, prefix, y):
-        return dict(active=active, currentvalue=dict(prefix=prefix), pad=dict(t=8, b=0), y=y, len=1.0,
+    def slider(key, labels, active, prefix, y, x=0.0, length=1.0):
+        return dict(active=active, currentvalue=dict(prefix=prefix), pad=dict(t=8, b=0), y=y, x=x, len=length,
+                    font=dict(size=10),
                     steps=[dict(method="skip", label=lb, value=f"{key}:{k}", args=[None]) for k, lb in enumerate(labels)])
     peaks = _pack(p)["peaks"] if p is not None else None
     fig.update_layout(
-        height=1200, margin=dict(t=120, b=380, l=70, r=20), template="plotly_white",
-        title=dict(text=_title(lab, i0, j0, l0, c0, peaks), font=dict(size=12), x=0.01),
-        legend=dict(orientation="h", yanchor="bottom", y=1.035, x=1.0, xanchor="right"),
+        height=1240, margin=dict(t=160, b=380, l=70, r=20), template="plotly_white",
+        title=dict(text=_title(lab, i0, j0, l0, c0, peaks), font=dict(size=12), x=0.01, y=0.99, yanchor="top"),
+        legend=dict(orientation="h", yanchor="bottom", y=1.02, x=1.0, xanchor="right"),
         sliders=[slider("te", lab["te"], i0, "design box θ_e = ", -0.07),
                  slider("mu", lab["mu"], j0, "μ_a = ", -0.16),
                  slider("lm", ["Theorem 1", "Remark 2 (paper)"] if grid["lmis"] == ["exact", "relaxed"]
-                        else lab["lmis"], l0, "LMIs: ", -0.25),
-                 slider("th", lab["cases"], c0, "actual plant: ", -0.34)])
+                        else lab["lmis"], l0, "LMIs: ", -0.25, x=0.08, length=0.5),
+                 slider("th", list(grid["cases"]), c0, "actual plant: ", -0.34, x=0.04, length=0.86)])
     return fig
 
 
@@ -277,5 +280,5 @@ def twin_html(grid, plotly_src="../_static/vendor/plotly/plotly.min.js", div_id=
             "labels": _labels(grid)}
     script = _twin_js() % {"id": json.dumps(div_id), "data": json.dumps(data, separators=(",", ":"), ensure_ascii=False),
                            "fig": fig.to_json(), "src": json.dumps(plotly_src)}
-    return (f'<div id="{div_id}" class="robsat-twin plotly-graph-div" style="width:100%;min-height:1200px"></div>'
+    return (f'<div id="{div_id}" class="robsat-twin plotly-graph-div" style="width:100%;min-height:1240px"></div>'
             f'<script type="text/javascript">{script}</script>')
