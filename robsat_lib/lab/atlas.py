@@ -28,7 +28,12 @@ each build, listing the classes present.
 it is, through its ``get_executor()``) and writes each class as its result arrives (tqdm shows
 the progress). Classes already on disk are skipped, so an interrupted build loses only the classes
 in flight and the next call resumes. ``python -m robsat_lib.lab.atlas --workers 2`` (``make atlas``)
-builds the lab's grid; ``benchmarks/bench_atlas.py`` times it with 1 and 2 workers.
+builds the lab's grid; ``benchmarks/bench_atlas.py`` times it with 1 and 2 workers. On a dask
+cluster (its workers running this version of robsat_lib)::
+
+    from distributed import Client, LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1) as cluster, Client(cluster) as client:
+        build_atlas(client)            # or Client("tcp://scheduler:8786"), or --scheduler ADDRESS
 
 **Reading.** :func:`lookup` answers (θ_e, M_a, normalisation, LMIs) from the store without
 writing anything: a design of the grid as stored, another μ_a of a stored class derived on the
