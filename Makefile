@@ -49,7 +49,8 @@ lock:
 	CUSTOM_COMPILE_COMMAND="make lock  (pip-tools $(PIP_TOOLS_VERSION), pip $(LOCK_PIP_VERSION); flags in the Makefile)" \
 		$(LOCK_VENV)/bin/pip-compile $(LOCK_FLAGS) $(LOCK_ARGS) -o $(LOCK) $(LOCK_INPUTS)
 
-# JavaScript the offline book needs, from npm into _static/ (never a CDN).
+# JavaScript the offline book needs, from npm into _static/ (never a CDN), and the Font Awesome
+# of the lab's Voilà page (make voila) into its template's static/ directory.
 vendor: _static/.vendored
 _static/.vendored: package.json package-lock.json scripts/vendor_js.sh
 	bash scripts/vendor_js.sh
@@ -91,14 +92,13 @@ lab: $(STAMP)
 	$(VENV)/bin/jupyter lab book/lab.ipynb --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=$(CURDIR) $(LAB_ARGS)
 
 # The lab alone (classroom/lab_app.ipynb: no demo cells, no twin) as a page for one person:
-# http://127.0.0.1:$(VOILA_PORT)/. Two kernels are kept pre-heated (the page opens on a kernel
-# that has already built the lab) and idle kernels are culled after 10 min. Voilà has no
-# authentication: it stays on 127.0.0.1 (reach it from elsewhere through an SSH tunnel).
+# http://127.0.0.1:$(VOILA_PORT)/. Voilà reads classroom/voila.py: two kernels kept pre-heated
+# (the page opens on a kernel that has already built the lab), idle kernels culled after 10 min,
+# 127.0.0.1 only (Voilà has no authentication: reach it from elsewhere through an SSH tunnel), and
+# a template that takes nothing from a CDN (Font Awesome from npm, copied by `make vendor`).
 VOILA_PORT ?= 8866
-voila: $(STAMP)
-	$(VENV)/bin/voila classroom/lab_app.ipynb --no-browser --port=$(VOILA_PORT) --Voila.ip=127.0.0.1 \
-		--preheat_kernel=True --pool_size=2 \
-		--MappingKernelManager.cull_idle_timeout=600 --MappingKernelManager.cull_interval=60
+voila: $(STAMP) vendor
+	cd classroom && ../$(VENV)/bin/voila lab_app.ipynb --port=$(VOILA_PORT)
 
 # A JupyterHub for a class (classroom/jupyterhub_config.py: the settings a lecturer changes are
 # at its top): students sign up, the lecturer authorises them at /hub/authorize, and each gets a

@@ -42,4 +42,12 @@ if [ -x "$py" ]; then
     exit 1
   fi
 fi
-du -sh "$out"
+# Font Awesome 5 for the lab's Voilà page (make voila): Voilà's lab template links it from a
+# CDN; classroom/share/jupyter/voila/templates/robsat/ points at this copy instead, which Voilà
+# serves from the template's static/ directory.
+fa=classroom/share/jupyter/voila/templates/robsat/static/vendor/fontawesome
+rm -rf "$fa"
+mkdir -p "$fa/css"
+cp node_modules/@fortawesome/fontawesome-free/css/{all.min.css,v4-shims.min.css} "$fa/css/"
+cp -r node_modules/@fortawesome/fontawesome-free/webfonts node_modules/@fortawesome/fontawesome-free/LICENSE.txt "$fa/"
+du -sh "$out" "$fa"
