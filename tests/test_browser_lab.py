@@ -4,10 +4,18 @@
   ``book/lab.html`` in Debian's chromium (Playwright), drags the twin's first plotly slider
   (the helper of ``tests/test_browser.py``) and asserts that the robust-saturation trace data
   changed. Every non-loopback request is blocked: plotly.js must come from the book's copy.
-* ``test_voila_live_slider_updates_the_peak_table``: starts ``voila book/lab.ipynb`` on a free
-  port of 127.0.0.1, waits for the lab, types a new θ1 into its slider's readout (what a mouse
-  release does: one ``value`` change, ``continuous_update=False``) and asserts that the peak
-  table's text changed.
+* The Voilà tests start what ``make voila`` starts — ``voila lab_app.ipynb`` in ``classroom/``,
+  which reads ``classroom/voila.py`` (pre-heated kernels, culling, the template without CDN
+  assets) — on a free port of 127.0.0.1 and open the page once (``voila_page``), recording every
+  request. ``test_voila_page_requests_nothing_outside_the_machine``: no request left 127.0.0.1
+  while the page loaded and the lab became ready, every local asset was found (Font Awesome
+  from ``make vendor``'s copy), and the page's HTML names no remote script or style sheet (which
+  would catch a loader that fires only on some content, as nbconvert's mermaid one does).
+  ``test_voila_live_box_updates_the_peak_table_and_says_when_it_clamps``: types a new θ1 into
+  the box beside its slider (one ``value`` change, on Enter) and asserts that the peak table
+  changed and the status line gives the kernel's update time; types 5 and reads the clamp note;
+  clicks "Reset to the paper's design" and reads Remark 2's LMIs in the status line; the μ_a
+  note is visible.
 
 Screenshots go to ``_build/screenshots/lab-*.png``. Skipped, with the reason, when chromium,
 the built book or Voilà is missing.
@@ -17,6 +25,7 @@ from __future__ import annotations
 import functools
 import http.server
 import os
+import re
 import shutil
 import signal
 import socket
@@ -28,6 +37,7 @@ import time
 import urllib.error
 import urllib.request
 from pathlib import Path
+from types import SimpleNamespace
 from urllib.parse import urlsplit
 
 import pytest
@@ -144,14 +154,20 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+VOILA_DIR = ROOT / "classroom"
+FONT_AWESOME = VOILA_DIR / "share/jupyter/voila/templates/robsat/static/vendor/fontawesome/css/all.min.css"
+
+
 @pytest.fixture(scope="module")
 def voila_server():
     if not VOILA.exists():
         pytest.skip(f"voila is not installed at {VOILA}")
+    if not FONT_AWESOME.exists():
+        pytest.skip(f"no {FONT_AWESOME.relative_to(ROOT)}: run `make vendor`")
     port = _free_port()
     log = tempfile.NamedTemporaryFile(prefix="robsat-voila-", suffix=".log", delete=False)
-    proc = subprocess.Popen([str(VOILA), "book/lab.ipynb", "--no-browser", f"--port={port}", "--Voila.ip=127.0.0.1"],
-                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen([str(VOILA), "lab_app.ipynb", f"--port={port}"],   # as `make voila`
+                            cwd=VOILA_DIR, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     url = f"http://127.0.0.1:{port}/"
     try:
         deadline = time.time() + 60
@@ -177,31 +193,78 @@ def voila_server():
         log.close()
 
 
-def test_voila_live_slider_updates_the_peak_table(context, voila_server):
+@pytest.fixture(scope="module")
+def voila_page(context, voila_server):
+    """The lab's Voilà page, loaded once until the lab is ready, with what it requested."""
     page = context.new_page()
-    blocked = []
+    blocked, requests, failed = [], [], []
     _loopback_only(page, blocked)
-    page.goto(voila_server, wait_until="load", timeout=600_000)   # Voilà runs the notebook first
-    table = page.locator("table.robsat-peaks").first
-    table.wait_for(timeout=600_000)
-    before = table.inner_text()
-    slider = page.locator(".widget-slider", has_text="θ1 (k1)").first
-    slider.scroll_into_view_if_needed()
-    readout = slider.locator(".widget-readout")
-    readout.click()
+    page.on("request", lambda r: requests.append(r.url))
+    page.on("response", lambda r: failed.append(f"{r.status} {r.url}") if r.status >= 400 else None)
+    page.on("websocket", lambda ws: requests.append(ws.url))
+    response = page.goto(voila_server, wait_until="load", timeout=600_000)
+    html = response.text()
+    page.locator("table.robsat-peaks").first.wait_for(timeout=600_000)
+    page.locator(".robsat-status").first.wait_for(timeout=60_000)
+    page.wait_for_load_state("networkidle", timeout=60_000)   # the lazily loaded assets too
+    yield SimpleNamespace(page=page, html=html, blocked=blocked, requests=requests, failed=failed)
+    page.close()
+
+
+def test_voila_page_requests_nothing_outside_the_machine(voila_page):
+    v = voila_page
+    hosts = {urlsplit(u).hostname for u in v.requests} - {None}
+    assert v.requests and hosts <= LOOPBACK, f"requests to {sorted(hosts - LOOPBACK)}"
+    assert not v.blocked, f"non-loopback requests: {v.blocked}"
+    assert not v.failed, f"local requests that failed: {v.failed}"
+    assert any(u.endswith("/vendor/fontawesome/css/all.min.css") for u in v.requests)
+    remote = re.findall(r"""(?:src|href)\s*=\s*["'](?:https?:)?//([^/"']+)|import\(\s*["'](?:https?:)?//([^/"']+)""",
+                        v.html)
+    assert not [h for pair in remote for h in pair if h and urlsplit("//" + h).hostname not in LOOPBACK], remote
+
+
+def _box(page, label):
+    """The text box beside the slider labelled ``label``."""
+    return page.locator(".robsat-entry", has=page.locator(".widget-slider", has_text=label)).locator("input").first
+
+
+def _type(page, box, text):
+    box.scroll_into_view_if_needed()
+    box.click()
     page.keyboard.press("Control+A")
-    page.keyboard.type("0.3")
+    page.keyboard.type(text)
     page.keyboard.press("Enter")
+
+
+def test_voila_live_box_updates_the_peak_table_and_says_when_it_clamps(voila_page):
+    page = voila_page.page
+    table = page.locator("table.robsat-peaks").first
+    status = lambda: page.locator(".robsat-status").first.locator("xpath=..").inner_text()  # noqa: E731
+    before = table.inner_text()
+    assert re.search(r"updated in [\d.]+ m?s", status())
+    assert page.locator(".robsat-mu-note").first.is_visible()
+    _type(page, _box(page, "θ1 (k1)"), "0.3")
     page.wait_for_function("before => { const t = document.querySelector('table.robsat-peaks');"
                            " return t && t.innerText !== before; }", arg=before, timeout=60_000)
     after = table.inner_text()
+    timing = re.search(r"updated in [\d.]+ m?s \(design from memory, 3 new simulations\)", status())
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     page.locator(".robsat-status").first.scroll_into_view_if_needed()   # Voilà scrolls inside its own pane
     page.screenshot(path=str(SCREENSHOTS / "lab-voila.png"))
+    assert after != before and "θ = (0.3, 0, 0, 0, 0, 0)" in after
+    assert timing, status()
+    assert page.locator(".robsat-status").first.inner_text() in ("CERTIFIED", "INFEASIBLE", "INCONCLUSIVE")
+
+    _type(page, _box(page, "θ1 (k1)"), "5")
+    page.locator(".robsat-clamped").first.wait_for(timeout=60_000)
+    assert "θ1 (k1): 5 is outside the slider's range -0.9 … 1.5; set to 1.5." in status()
+    assert _box(page, "θ1 (k1)").input_value() == "1.5"
+    page.locator(".robsat-clamped").first.scroll_into_view_if_needed()
+    page.screenshot(path=str(SCREENSHOTS / "lab-voila-clamped.png"))
+
+    page.get_by_role("button", name="Reset to the paper's design").click()
+    page.wait_for_function("() => { const s = document.querySelector('.robsat-status');"   # not while solving
+                           " return s && s.parentElement.innerText.includes('Remark 2'); }", timeout=120_000)
+    assert _box(page, "θ_e (box)").input_value() == "0.4" and "θ = (1.5, 0, 0, 0, 0, 0)" in table.inner_text()
     table.scroll_into_view_if_needed()
     page.screenshot(path=str(SCREENSHOTS / "lab-voila-table.png"))
-    status = page.locator(".robsat-status").first.inner_text()
-    page.close()
-    assert after != before
-    assert "θ = (0.3, 0, 0, 0, 0, 0)" in after
-    assert status in ("CERTIFIED", "INFEASIBLE", "INCONCLUSIVE")

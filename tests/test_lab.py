@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+import time
 
 import numpy as np
 import pytest
@@ -338,3 +339,114 @@ def test_the_svg_paths_draw_the_data_at_tenths_of_a_pixel():
     y0, h = float(top.group(1)), float(top.group(2))
     # the y axis is symmetric about 0: the data's ordering and its centre line must survive
     assert np.all(np.diff(pts[:, 1])[np.diff(y) > 1e-3] < 0) and abs(pts[0, 1] - (y0 + h / 2)) < 0.051
+
+
+# ----------------------------------------------------------------------------- the Voilà app's controls
+def test_the_status_line_shows_the_update_time_measured_in_the_kernel(fake):
+    def slow(*args, **kw):   # a designer that takes at least 50 ms: the time shown must include it
+        time.sleep(0.05)
+        return fake(*args, **kw)
+    lab = L.Lab(designer=slow, lqr=fixed_lqr)
+    timing = lambda: re.search(r"updated in ([\d.]+ m?s) \(([^)]*)\)", lab.status_text())  # noqa: E731
+    assert timing().group(1) == L.render.duration_text(lab.last_update)
+    assert lab.last_update >= 0.05 and lab.last_update <= lab.last_latency
+    assert timing().group(2) == "new design, 3 new simulations"
+    lab.theta[0].value = 0.3
+    assert timing().group(2) == "design from memory, 3 new simulations" and lab.last_update < lab.last_latency
+    lab.theta[0].value = 0.0                 # seen before: nothing computed
+    assert timing().group(2) == "design from memory, runs from memory"
+    assert timing().group(1) == L.render.duration_text(lab.last_update)
+    lab.theta_e.value = 0.2
+    assert timing().group(2).startswith("new design") and lab.last_update >= 0.05
+
+
+def test_duration_text_picks_a_readable_unit():
+    assert [L.render.duration_text(t) for t in (0.00042, 0.0123, 0.4567, 2.414)] == \
+        ["0.4 ms", "12 ms", "457 ms", "2.41 s"]
+
+
+def test_a_typed_value_outside_the_range_is_clamped_with_a_note(lab):
+    th1 = lab.theta[0]
+    box = lab.boxes[th1]
+    assert not th1.readout and box.value == th1.value == 0.0
+    n = len(lab.history)
+    box.value = 5.0                            # what typing 5 + Enter in the box sends
+    assert th1.value == 1.5 and box.value == 1.5 and len(lab.history) == n + 1
+    assert "robsat-clamped" in lab.status.value
+    assert "θ1 (k1): 5 is outside the slider's range -0.9 … 1.5; set to 1.5." in lab.status_text()
+    assert lab.setting()["theta"][0] == 1.5 and "θ outside the certified box" in lab.status_text()
+    box.value = 7.0                            # clamps to the value it has: no update, still a note
+    assert len(lab.history) == n + 1 and box.value == 1.5 and "7 is outside" in lab.status_text()
+    box.value = 0.3                            # inside the range: taken as typed, no note
+    assert th1.value == 0.3 and len(lab.history) == n + 2 and "robsat-clamped" not in lab.status.value
+    th1.value = 0.2                            # a slider moved with the mouse: its box follows, no note
+    assert box.value == 0.2 and "robsat-clamped" not in lab.status.value
+    mu = lab.boxes[lab.mu_a]
+    mu.value = 1e9                             # the log slider's range is 10**0 … 10**7
+    assert lab.mu_a.value == 1e7 and "μ_a: 1e+09 is outside the slider's range 1 … 1e+07" in lab.status_text()
+    mu.value = -3.0
+    assert lab.mu_a.value == 1.0 and mu.value == 1.0 and "set to 1." in lab.status_text()
+    lab.set(theta_e=3.0, delta_fraction=0.0)   # from Python: the same clamp, the same notes
+    assert lab.theta_e.value == 1.0 and lab.delta_fraction.value == 0.05
+    assert lab.status_text().count("is outside the slider's range") == 2 and lab.notes[0].startswith("θ_e (box)")
+    lab.link_k.value = True
+    lab.boxes[lab.theta[1]].value = -2.0       # a linked slider: the group follows the clamped value
+    assert [s.value for s in lab.theta[:3]] == [-0.9] * 3 and [lab.boxes[s].value for s in lab.theta[:3]] == [-0.9] * 3
+
+
+def test_reset_to_the_papers_design_sets_every_design_control_in_one_update(fake):
+    lab = L.Lab(designer=fake, lqr=fixed_lqr, theta_e=0.2, mu_a=10.0, ma_shape="identity", delta_fraction=0.5,
+                normalization="radius", lmis="exact", record="peer")
+    lab.theta[0].value = 0.3
+    n = len(lab.history)
+    lab.paper_design_button.click()
+    assert len(lab.history) == n + 1
+    s = lab.setting()
+    assert {k: s[k] for k in L.PAPER_DESIGN} == L.PAPER_DESIGN
+    assert lab.Ma() == pytest.approx(L.PAPER_MA) and fake.calls[-1] == (0.4, tuple(L.PAPER_MA), "min_trace", "relaxed")
+    assert s["theta"][0] == 0.3 and s["record"] == "peer"          # the building and the record are not the design
+    assert [lab.boxes[w].value for w in (lab.theta_e, lab.mu_a, lab.delta_fraction)] == [0.4, 5e5, 1.0]
+
+
+def test_the_labs_paper_design_is_synthesis_paper_design():
+    import inspect
+    from robsat_lib import synthesis
+    defaults = {k: p.default for k, p in inspect.signature(synthesis.paper_design).parameters.items()}
+    P = L.PAPER_DESIGN
+    assert (P["theta_e"], P["normalization"], P["lmis"]) == (defaults["theta_e"], defaults["normalization"],
+                                                             defaults["lmis"])
+    assert L.Settings(**P).Ma(SYSTEM.n) == tuple(np.diag(defaults["Ma"])) and P["delta_fraction"] == 1.0
+
+
+def test_the_reset_button_solves_the_papers_design_with_the_real_engine():
+    lab = L.Lab(lqr=fixed_lqr)                 # the real Theorem 1 (disk cache), not a stand-in
+    lab.reset_to_paper()
+    ref = rs.synthesis.paper_design()
+    assert lab.design.status == ref.status == "certified"
+    assert lab.design.delta_max == pytest.approx(ref.delta_max, rel=1e-9)   # the same solve
+    assert np.allclose(lab.design.switching, ref.P[0] @ SYSTEM.B, rtol=1e-9, atol=0)
+
+
+def test_the_mu_a_note_is_shown_exactly_under_the_scale_free_normalisation(lab):
+    assert "μ_a cannot change this design" in lab.mu_note.value and lab.normalization.value == "min_trace"
+    lab.normalization.value = "radius"
+    assert lab.mu_note.value == ""
+    lab.normalization.value = "min_trace"
+    assert "robsat-mu-note" in lab.mu_note.value
+    assert lab.widget.children[1] is lab.mu_note          # under the controls, above the status line
+
+
+def test_under_the_scale_free_p_mu_a_only_rescales_p_and_delta_max():
+    """What the μ_a note says, with the real engine: μ_a·c gives P·c and δ_max/c, the same gain and verdict."""
+    shape = L.ma_shape("paper", SYSTEM.n)
+    d = {(norm, mu): L.theorem1_design(SYSTEM, 0.4, tuple(mu * v for v in shape), norm, "exact")
+         for norm in ("min_trace", "radius") for mu in (5e3, 5e5)}
+    a, b = d["min_trace", 5e3], d["min_trace", 5e5]
+    assert a.status == b.status == "certified"
+    assert b.delta_max * 100 == pytest.approx(a.delta_max, rel=1e-6)
+    assert np.allclose(b.switching, 100 * a.switching, rtol=1e-6, atol=0)           # P0·B scales with μ_a
+    ga, gb = (x.delta_max * np.asarray(x.switching) for x in (a, b))
+    assert np.allclose(ga, gb, rtol=1e-6, atol=0)                                   # the law does not move
+    r_a, r_b = d["radius", 5e3], d["radius", 5e5]                                   # the bounded P: μ_a acts
+    assert r_a.status == r_b.status == "certified"
+    assert np.linalg.norm(r_b.delta_max * r_b.switching) > 10 * np.linalg.norm(r_a.delta_max * r_a.switching)

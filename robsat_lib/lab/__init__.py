@@ -22,7 +22,7 @@ References: eqs. (3), (16), (19), (20), (25)-(27) and Figs. 2-3 of Lim, Park & M
 """
 from .designs import (LMI_LABELS, MA_SHAPES, NORMALIZATION_LABELS, PAPER_MA, RECORD_LABELS, STATUS_COLORS,
                       Design, _paper_building, delta_max_exact, ma_shape, theorem1_design)
-from .model import FREE_DECAY, PLOT_STEP, LabModel, LabState, Run, Settings, simulate_run
+from .model import FREE_DECAY, PAPER_DESIGN, PLOT_STEP, LabModel, LabState, Run, Settings, simulate_run
 from .render import peak_table_html, svg_panels
 from .twin import _quantize, twin_figure, twin_grid, twin_html
 from .widgets import Lab
@@ -32,4 +32,4 @@ _run = simulate_run   # the name benchmarks/bench_lab.py uses
 __all__ = ["Design", "Run", "Lab", "LabModel", "LabState", "Settings", "theorem1_design", "delta_max_exact",
            "simulate_run", "ma_shape", "MA_SHAPES", "NORMALIZATION_LABELS", "LMI_LABELS", "RECORD_LABELS",
            "STATUS_COLORS", "FREE_DECAY", "PLOT_STEP", "twin_grid", "twin_figure", "twin_html", "svg_panels",
-           "peak_table_html", "PAPER_MA"]
+           "peak_table_html", "PAPER_MA", "PAPER_DESIGN"]

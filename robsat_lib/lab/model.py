@@ -23,7 +23,8 @@ except ImportError:  # pragma: no cover
     def njit(*args, **kwargs):
         return (lambda f: f) if not (args and callable(args[0])) else args[0]
 
-from ..paper import PGA_G, U_MAX
+from ..paper import MA_DIAG, PGA_G, THETA_E, U_MAX
+from ..synthesis import PAPER_LMIS
 from ..building import AffineSystem
 from ..controllers import FeedbackLaw
 from ..ground import el_centro
@@ -31,7 +32,7 @@ from ..simulate import simulate
 from .designs import (LMI_LABELS, MA_SHAPES, NORMALIZATION_LABELS, RECORD_LABELS, Design,
                       _paper_building, default_designer, default_lqr, ma_shape)
 
-__all__ = ["Settings", "Run", "LabState", "LabModel", "FREE_DECAY", "PLOT_STEP"]
+__all__ = ["Settings", "Run", "LabState", "LabModel", "FREE_DECAY", "PLOT_STEP", "PAPER_DESIGN"]
 
 FREE_DECAY = 5.0          # s of rest appended to the record: does the response die out?
 PLOT_STEP = 0.02          # s between plotted points (full-rate peaks are computed first)
@@ -89,6 +90,13 @@ class Settings:
     def as_dict(self) -> dict:
         return asdict(self)
 
+
+#: *The paper's design* as the lab's design controls: what :func:`robsat_lib.synthesis.paper_design`
+#: solves (Section 5's box θ_e = 0.4 and M_a = diag(5e5, 5e5, 5e5, 5e2, 5e2, 5e2) = 5e5·D with D
+#: the "paper" shape, the smallest-trace P, Remark 2's LMIs), used at δ = δ_max. The building θ
+#: and the record are not part of a design.
+PAPER_DESIGN = {"theta_e": THETA_E, "mu_a": MA_DIAG[0], "ma_shape": "paper", "delta_fraction": 1.0,
+                "normalization": "min_trace", "lmis": PAPER_LMIS}
 
 @dataclass(frozen=True, eq=False)
 class Run:

@@ -17,7 +17,8 @@ import numpy as np
 from .designs import LMI_LABELS, NORMALIZATION_LABELS, RECORD_LABELS, STATUS_COLORS
 from .model import FREE_DECAY, LabState
 
-__all__ = ["svg_panels", "peak_table_html", "figure_svg", "table_html", "status_html", "plain_text"]
+__all__ = ["svg_panels", "peak_table_html", "figure_svg", "table_html", "status_html", "plain_text",
+           "duration_text", "mu_a_note_html"]
 
 _COLORS = {"no control": "#8a8a8a", "LQR": "#1f77b4", "robust saturation": "#d62728"}
 _DASH = {"no control": "2,3", "LQR": "7,4", "robust saturation": ""}
@@ -150,8 +151,35 @@ def solving_html(theta_e, normalization, lmis) -> str:
             f"({NORMALIZATION_LABELS[normalization]})…</span>")
 
 
-def status_html(state: LabState, Ma) -> str:
-    """The status line: verdict, design, δ_max and gain; a warning when θ leaves the certified box."""
+def duration_text(seconds: float) -> str:
+    """A wall-clock duration for the status line: "0.8 ms", "12 ms", "2.41 s"."""
+    ms = 1e3 * float(seconds)
+    if ms < 10:
+        return f"{ms:.1f} ms"
+    return f"{ms:.0f} ms" if ms < 1000 else f"{seconds:.2f} s"
+
+
+def _timing_html(elapsed, kind, new_sims) -> str:
+    """What the last update cost, as the kernel measured it (see :meth:`Lab.update`)."""
+    what = {"solve": "new design", "cache": "design from memory"}.get(kind, f"design: {kind}")
+    sims = ("runs from memory" if not new_sims else
+            f"{new_sims} new simulation{'s' if new_sims != 1 else ''}")
+    return (f"<span class='robsat-timing' style='color:#666'>updated in {duration_text(elapsed)} "
+            f"({what}, {sims})</span>")
+
+
+def status_html(state: LabState, Ma, *, elapsed=None, new_sims=None, notes=()) -> str:
+    """The status line: verdict, design, δ_max and gain; a warning when θ leaves the certified box.
+
+    Parameters
+    ----------
+    state : LabState
+    Ma : sequence of float (n,)    the diagonal of M_a, as shown
+    elapsed : float, optional      wall-clock time of the update (s), measured in the kernel
+    new_sims : int, optional       how many simulations that update ran
+    notes : sequence of str        plain-text notes about the controls (e.g. a clamped value),
+                                   one line each, under the verdict
+    """
     s, design, prop = state.settings, state.design, state.proposed
     col = STATUS_COLORS.get(design.status, "#000")
     head = (f"<span class='robsat-status' data-status='{design.status}' style='color:{col};font-weight:bold'>"
@@ -160,11 +188,15 @@ def status_html(state: LabState, Ma) -> str:
     if design.usable:
         g = s.delta_fraction * design.delta_max * np.asarray(design.switching)
         head += (f"; δ_max = {design.delta_max:.4g}, gain ‖δ·BᵀP0‖ = {np.linalg.norm(g):.4g} N/(unit state)"
-                 f" <span style='color:#666'>(solve {design.solve_time:.2f} s)</span>")
+                 f" <span style='color:#666'>(LMIs solved in {design.solve_time:.2f} s)</span>")
     else:
         head += f". <b>{html.escape(design.message or 'no controller')}</b>"
         head += " The plots keep the last valid result." if state.kept_last_valid else ""
+    if elapsed is not None:
+        head += " · " + _timing_html(elapsed, state.kind, new_sims)
     lines = [head]
+    lines += [f"<span class='robsat-clamped' style='color:#b54708;font-weight:bold'>{html.escape(n)}</span>"
+              for n in notes]
     worst = max(abs(v) for v in s.theta)
     if worst > s.theta_e + 1e-12:
         msg = (f"<span class='robsat-outside' style='color:#b54708;font-weight:bold'>θ outside the certified box"
@@ -180,6 +212,21 @@ def status_html(state: LabState, Ma) -> str:
                         f"motion is {100 * prop.decay:.1f} % of its peak (no control {100 * nc.decay:.1f} %).")
         lines.append(msg)
     return "<br>".join(lines)
+
+
+#: Why μ_a cannot change a design under the scale-free normalisation (see :func:`mu_a_note_html`).
+MU_A_NOTE = ("μ_a cannot change this design. With the scale-free P the LMIs are homogeneous in (P, N_i, M_a) "
+             "and are solved for M_a/‖M_a‖: multiplying μ_a by c multiplies P by c and divides δ_max by c, "
+             "and nothing else — the verdict, the gain δ·BᵀP0 at a given δ/δ_max, the law (16) and the plots "
+             "stay the same, up to rounding. Only the shape of M_a acts here; with the bounded P, μ_a does.")
+
+
+def mu_a_note_html(normalization: str) -> str:
+    """The note shown under the controls when μ_a cannot change the design, else ""."""
+    if normalization != "min_trace":
+        return ""
+    return (f"<div class='robsat-mu-note' style='color:#555;font-size:90%;line-height:1.35'>"
+            f"<b>Note:</b> {html.escape(MU_A_NOTE)}</div>")
 
 
 def plain_text(markup: str) -> str:
