@@ -350,14 +350,14 @@ def test_the_status_line_shows_the_update_time_measured_in_the_kernel(fake):
     timing = lambda: re.search(r"updated in ([\d.]+ m?s) \(([^)]*)\)", lab.status_text())  # noqa: E731
     assert timing().group(1) == L.render.duration_text(lab.last_update)
     assert lab.last_update >= 0.05 and lab.last_update <= lab.last_latency
-    assert timing().group(2) == "new design, 3 new simulations"
+    assert timing().group(2) == "design not in memory, 3 new simulations"
     lab.theta[0].value = 0.3
     assert timing().group(2) == "design from memory, 3 new simulations" and lab.last_update < lab.last_latency
     lab.theta[0].value = 0.0                 # seen before: nothing computed
     assert timing().group(2) == "design from memory, runs from memory"
     assert timing().group(1) == L.render.duration_text(lab.last_update)
     lab.theta_e.value = 0.2
-    assert timing().group(2).startswith("new design") and lab.last_update >= 0.05
+    assert timing().group(2).startswith("design not in memory") and lab.last_update >= 0.05
 
 
 def test_duration_text_picks_a_readable_unit():

@@ -161,7 +161,8 @@ def duration_text(seconds: float) -> str:
 
 def _timing_html(elapsed, kind, new_sims) -> str:
     """What the last update cost, as the kernel measured it (see :meth:`Lab.update`)."""
-    what = {"solve": "new design", "cache": "design from memory"}.get(kind, f"design: {kind}")
+    # "solve": the model asked its designer (which solves, or reads the disk cache); "cache": it had it
+    what = {"solve": "design not in memory", "cache": "design from memory"}.get(kind, f"design: {kind}")
     sims = ("runs from memory" if not new_sims else
             f"{new_sims} new simulation{'s' if new_sims != 1 else ''}")
     return (f"<span class='robsat-timing' style='color:#666'>updated in {duration_text(elapsed)} "

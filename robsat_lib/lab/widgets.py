@@ -219,7 +219,8 @@ class Lab:
 
         The status line ends with the time this took in the kernel (``last_update``: the design,
         the simulations and the figure and table, everything but the status line itself) and with
-        what was computed (a new design or one from memory, how many new simulations).
+        what it needed (a design from memory or not — then the designer solved it or read it from
+        disk —, how many new simulations).
         """
         t0, sims = time.perf_counter(), self.model.n_sims
         solving = lambda *design: setattr(self.status, "value", render.solving_html(*design))  # noqa: E731
