@@ -98,7 +98,7 @@ lab: $(STAMP)
 # a template that takes nothing from a CDN (Font Awesome from npm, copied by `make vendor`).
 VOILA_PORT ?= 8866
 voila: $(STAMP) vendor
-	cd classroom && ../$(VENV)/bin/voila lab_app.ipynb --port=$(VOILA_PORT)
+	cd classroom && $(abspath $(VENV))/bin/voila lab_app.ipynb --port=$(VOILA_PORT)
 
 # A JupyterHub for a class (classroom/jupyterhub_config.py: the settings a lecturer changes are
 # at its top): students sign up, the lecturer authorises them at /hub/authorize, and each gets a
