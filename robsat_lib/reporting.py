@@ -76,11 +76,12 @@ _SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 def format_significant(x: float, digits: int = 3) -> str:
     """``x`` rounded to ``digits`` significant digits, as prose prints it.
 
-    Plain digits for 1e-3 ≤ |x| < 1e6 (thousands separated by a space), otherwise
-    a power of ten: ``"1.85×10⁷"``.
+    Plain digits for 1e-3 ≤ |x| < 1e6, thousands separated by a no-break space (U+00A0, so
+    that a rendered page never breaks "18 500" across two lines or table rows), otherwise a
+    power of ten: ``"1.85×10⁷"``.
 
     >>> format_significant(18532.4), format_significant(0.0012345, 2), format_significant(3.2e7)
-    ('18 500', '0.0012', '3.20×10⁷')
+    ('18\xa0500', '0.0012', '3.20×10⁷')
     """
     x = float(x)
     if not math.isfinite(x):
@@ -93,5 +94,5 @@ def format_significant(x: float, digits: int = 3) -> str:
     e = math.floor(math.log10(abs(r)))
     if -3 <= e < 6:
         text = f"{r:,.{max(int(digits) - 1 - e, 0)}f}"
-        return text.replace(",", " ")
+        return text.replace(",", "\u00a0")
     return f"{r / 10.0 ** e:.{int(digits) - 1}f}×10{str(e).translate(_SUPERSCRIPT)}"

@@ -53,8 +53,8 @@ PAPER_MA = paper.MA   # Section 5's design matrix M_a (read-only; defined in rob
 LMI_VARIANTS = {"exact": False, "scalar": "scalar", "relaxed": True}
 #: What each variant solves, as the book's tables name it.
 LMI_LABELS = {"exact": "Theorem 1: (13), (15), (19)",
-              "scalar": "Remark 2 with N_i = λ_i I: (13), (25)-(27)",
-              "relaxed": "Remark 2: (13), (25)-(27), N_i ⪰ 0"}
+              "scalar": "Remark 2 with Nᵢ = λᵢI: (13), (25)-(27)",
+              "relaxed": "Remark 2: (13), (25)-(27), Nᵢ ⪰ 0"}
 #: The variant of *the paper's design*: Remark 2's relaxation (see :func:`paper_design` for why).
 PAPER_LMIS = "relaxed"
 

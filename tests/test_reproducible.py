@@ -62,7 +62,7 @@ def test_the_headline_numbers_are_real_results(printed_here):
     for key in ("t1_mu0", "t1_mu10", "slice_reach", "qs_radius"):
         assert printed_here[key] != "none", key
         assert float(printed_here[key]) > 0
-    assert 0 < float(printed_here["design_delta_max"].replace(" ", "")) < float("inf")
+    assert 0 < float("".join(printed_here["design_delta_max"].split())) < float("inf")
 
 
 def test_another_machine_really_changes_the_data():

@@ -76,7 +76,8 @@ def draw_saturation(delta, u_max: float = 700.0, *, labels=None, s_max=None, ax=
     s_max : float, optional
         Half-width of the s axis; default 2.5 times the widest linear zone.
     ax : matplotlib Axes, optional
-        Where to draw; a new figure (6.5 × 3.4 in) when None.
+        Where to draw; a new figure (6.5 × 3.4 in) when None. The legend goes inside the
+        axes, in the lower-left quadrant that the curves never enter.
 
     Returns
     -------
@@ -119,15 +120,17 @@ def draw_saturation(delta, u_max: float = 700.0, *, labels=None, s_max=None, ax=
         # the slope, marked on the linear part: a short tangent label at half the zone
         s0 = 0.5 * zone[k]
         ax.annotate(f"slope −{labels[k]}", xy=(s0, -d[k] * s0), xytext=(8, 8 if rank % 2 else -16),
-                    textcoords="offset points", fontsize=8, color=colour)
+                    textcoords="offset points", fontsize=9, color=colour)
     ax.axhline(0, color="k", lw=0.5)
     ax.axvline(0, color="k", lw=0.5)
     for level in (u, -u):
         ax.axhline(level, color="0.4", lw=0.8, ls=":")
-    ax.text(-s_max, 1.06 * u, f" +u_max = {_fmt(u)} N", va="bottom", ha="left", fontsize=8, color="0.3")
-    ax.text(s_max, -1.06 * u, f"−u_max = −{_fmt(u)} N ", va="top", ha="right", fontsize=8, color="0.3")
+    ax.text(-s_max, 1.06 * u, f" +u_max = {_fmt(u)} N", va="bottom", ha="left", fontsize=9, color="0.3")
+    ax.text(s_max, -1.06 * u, f"−u_max = −{_fmt(u)} N ", va="top", ha="right", fontsize=9, color="0.3")
     ax.set_xlim(-s_max, s_max)
     ax.set_ylim(-1.35 * u, 1.35 * u)
     ax.set(xlabel="s = BᵀP₀x", ylabel="force u (N)", title="u = −sat(δ s): the linear zone |s| ≤ u_max/δ shaded")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, frameon=False)
+    # inside, in the quadrant the curves never enter (s < 0 gives u ≥ 0): the plot keeps the
+    # figure's whole width and the legend the figure's font size
+    ax.legend(loc="lower left", fontsize=9, framealpha=0.9)
     return ax
