@@ -150,7 +150,7 @@ def _free_decay_run(system, law, motion, theta, P, t_end, t_rec, h=1e-3):
     rise = np.max(steps / np.maximum(Vr[:-1], 1e-300))  # largest relative one-step increase after the record
     return r, V, k, {"peak_drift_cm": r.peak_drift * 100, "peak_acc": r.peak_abs_acc,
                      "V_record_end": float(V[k]), "V_end": float(V[-1]), "V_max_rise_after": float(rise),
-                     "V_rises_after": int(np.sum(steps > 0)),
+                     "V_rises_after": int(np.sum(steps > 0)), "V_steps_after": int(steps.size),
                      "x_end": float(np.max(np.abs(r.x[-1]))), "x_record_end": float(np.max(np.abs(r.x[k])))}
 
 
@@ -168,7 +168,7 @@ def monte_carlo(n_random: int = 200, seed: int = 0, theta_e: float = THETA_E, re
     ``drift_cm_free`` (S, 3) peaks with / without control, ``acc``, ``acc_free`` (S, 3),
     ``V_record_end``, ``V_end``, ``V_max_rise_after`` (largest relative one-step increase of V
     after the record; ≤ 0 means V decreased at every step), ``V_rises_after`` (how many steps
-    after the record V rose), ``x_record_end``, ``x_end``
+    after the record V rose) out of ``V_steps_after`` (how many steps were compared), ``x_record_end``, ``x_end``
     (max |state| at the record's end and at the end of the free decay), plus ``t_record``, ``t_end``.
     """
     from tqdm.auto import tqdm
