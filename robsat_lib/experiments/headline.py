@@ -13,7 +13,7 @@ from .certificates import largest_upper, symmetric_quadratic_radius
 from .example import table3, table4
 from .limits import WITNESS_GAINS, saturated_witness
 from .records import record_forensics
-from .theorem1 import paper_design, table1_bounds
+from .theorem1 import paper_design, table1_bounds, table2_radius
 
 __all__ = ["headline_numbers", "TABLE1_MUS", "SLICE", "SLICE_SEARCH"]
 
@@ -29,7 +29,9 @@ def headline_numbers(table1_mus: tuple = TABLE1_MUS, tables34: bool = True) -> d
 
     Each value is formatted to the digits its computation makes meaningful: searched bounds rounded
     down to a power of ten (:func:`robsat_lib.reporting.format_bound`), δ_max of the paper's
-    design to three (it moves by ~1e-4 between machines), peak responses to the paper's two decimals.
+    design to three (it moves by ~1e-4 between machines), Table 2's radius column (``t2_radius_<μ_a>``)
+    to one (the direction of the smallest decision vector moves its third digit), peak responses to
+    the paper's two decimals.
     Inside :func:`another_machine` every one of them must come out the same
     (tests/test_reproducible.py).
 
@@ -56,6 +58,8 @@ def headline_numbers(table1_mus: tuple = TABLE1_MUS, tables34: bool = True) -> d
     out["slice_reach"] = format_bound(largest_upper(params=SLICE, relax=False, **SLICE_SEARCH)["reported"])
     out["qs_radius"] = format_bound(symmetric_quadratic_radius()["reported"])
     out["design_delta_max"] = format_significant(paper_design()["delta_max"], 3)
+    for mu, (status, dmax) in table2_radius().items():
+        out[f"t2_radius_{mu:g}"] = f"{status} {format_significant(dmax, 1)}"
     if tables34:
         fx = record_forensics()
         out["forensics_choice"] = fx["chosen"].label
