@@ -161,7 +161,8 @@ def draw_building(system=None, ax=None, *, u_max: float = 700.0, pga_g: float | 
         if j + 1 == s_act:               # the actuator's force acts on the floor above it
             ax.add_patch(FancyArrowPatch((x0 - 0.25 - 1.0, yc - 0.05), (x0 - 0.27, yc - 0.05),
                                          arrowstyle="-|>", mutation_scale=12, color="C3", lw=1.8, zorder=5))
-            ax.text(x0 - 0.8, yc + 0.1, f"$u$, $|u| \\leq$ {u_max:g} N", color="C3", ha="center", va="bottom",
+            # right-aligned, clear of the slab that the arrow pushes
+            ax.text(x0 - 0.4, yc + 0.1, f"$u$, $|u| \\leq$ {u_max:g} N", color="C3", ha="right", va="bottom",
                     fontsize=fs)
     # reference line for the displacements: the ground's position
     ax.plot([x1 + 0.35] * 2, [0.0, tops[-1]], color="0.5", lw=0.8, ls="--")
