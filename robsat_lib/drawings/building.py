@@ -145,8 +145,9 @@ def draw_building(system=None, ax=None, *, u_max: float = 700.0, pga_g: float | 
             box = [mid - hl * d - hw * nrm, mid + hl * d - hw * nrm, mid + hl * d + hw * nrm,
                    mid - hl * d + hw * nrm]
             ax.add_patch(Polygon(box, closed=True, facecolor="mistyrose", edgecolor="C3", lw=1.4, zorder=3))
-            tip = mid - 0.3 * nrm            # beside the box, on the side away from the ground
-            ax.text(tip[0], tip[1], "actuator", color="C3", fontsize=fs - 0.5, ha="left", va="bottom")
+            # beside the box, on the side towards the ground: the other side runs into the column
+            tip = mid + 0.3 * nrm
+            ax.text(tip[0], tip[1], "actuator", color="C3", fontsize=fs - 0.5, ha="right", va="top")
         # floor slab: the lumped mass
         ax.add_patch(Rectangle((x0 - 0.25, yt), x1 - x0 + 0.5, slab, facecolor="0.35", edgecolor="0.1",
                                zorder=2))
