@@ -24,7 +24,7 @@ References: eqs. (3), (16), (19), (20), (25)-(27) and Figs. 2-3 of Lim, Park & M
 """
 from .designs import (LMI_LABELS, MA_SHAPES, NORMALIZATION_LABELS, PAPER_MA, RECORD_LABELS, STATUS_COLORS,
                       Design, DesignClass, _paper_building, delta_max_exact, lab_design, ma_shape, theorem1_design)
-from .model import FREE_DECAY, PLOT_STEP, LabModel, LabState, Run, Settings, simulate_run
+from .model import FREE_DECAY, PAPER_DESIGN, PLOT_STEP, LabModel, LabState, Run, Settings, simulate_run
 from .render import peak_table_html, svg_panels
 from .twin import TWIN_CASES, _quantize, twin_figure, twin_grid, twin_html
 from .widgets import Lab
@@ -34,8 +34,8 @@ _run = simulate_run   # the name benchmarks/bench_lab.py uses
 __all__ = ["Design", "Run", "Lab", "LabModel", "LabState", "Settings", "theorem1_design", "delta_max_exact",
            "simulate_run", "ma_shape", "MA_SHAPES", "NORMALIZATION_LABELS", "LMI_LABELS", "RECORD_LABELS",
            "STATUS_COLORS", "FREE_DECAY", "PLOT_STEP", "twin_grid", "twin_figure", "twin_html", "svg_panels",
-           "peak_table_html", "PAPER_MA", "DesignClass", "lab_design", "AtlasGrid", "build_atlas", "lookup",
-           "TWIN_CASES"]
+           "peak_table_html", "PAPER_MA", "PAPER_DESIGN", "DesignClass", "lab_design", "AtlasGrid", "build_atlas",
+           "lookup", "TWIN_CASES"]
 
 
 def __getattr__(name):
