@@ -189,7 +189,8 @@ def status_html(state: LabState, Ma, *, elapsed=None, new_sims=None, notes=()) -
     if design.usable:
         g = s.delta_fraction * design.delta_max * np.asarray(design.switching)
         head += (f"; δ_max = {design.delta_max:.4g}, gain ‖δ·BᵀP0‖ = {np.linalg.norm(g):.4g} N/(unit state)"
-                 f" <span style='color:#666'>(LMIs solved in {design.solve_time:.2f} s)</span>")
+                 f" <span style='color:#666'>(LMIs solved in {design.solve_time:.2f} s"
+                 f"{', read from the design atlas' if design.source == 'atlas' else ''})</span>")
     else:
         head += f". <b>{html.escape(design.message or 'no controller')}</b>"
         head += " The plots keep the last valid result." if state.kept_last_valid else ""
