@@ -111,7 +111,7 @@ $(CLASSROOM_STAMP): $(STAMP) classroom/requirements.txt
 classroom/node_modules/.bin/configurable-http-proxy: classroom/package.json classroom/package-lock.json
 	cd classroom && npm ci --no-audit --no-fund
 	touch $@
-classroom: $(CLASSROOM_STAMP) classroom/node_modules/.bin/configurable-http-proxy
+classroom: $(CLASSROOM_STAMP) classroom/node_modules/.bin/configurable-http-proxy vendor
 	cd classroom && ../$(VENV)/bin/jupyterhub -f jupyterhub_config.py
 
 # The design atlas: every design the lab's controls reach (robsat_lib/lab/atlas.py), solved once

@@ -14,7 +14,7 @@ chromium, one browser context per student, every request to another host refused
    inside the student's own server); "page ready" is the moment the lab's status line, peak
    table and θ_e slider are in the page (time from opening the login page);
 3. each student makes ``--design-moves`` moves of θ_e and ``--theta-moves`` moves of θ1 by typing
-   into the slider's readout and pressing Enter, ``--think`` seconds apart. A move is timed in
+   into the box beside the slider (or the slider's readout, in a lab without boxes) and pressing Enter, ``--think`` seconds apart. A move is timed in
    the page, from the Enter key to the last change of the lab's outputs (status line, figure,
    peak table) once the table has changed and a verdict is back in the status line, with
    ``--quiet`` ms without further change to be sure the update is complete. If the status line
@@ -127,10 +127,10 @@ def _median(xs):
 
 
 def _reported_ms(status_text: str):
-    """The update time the status line reports about itself, if it does ('… 12 ms')."""
+    """The update time the status line reports about itself, if it does ('updated in 12 ms', '… 2.41 s')."""
     import re
-    m = re.search(r"(?:updated|update)[^0-9]{0,20}([0-9]+(?:\.[0-9]+)?)\s*ms", status_text)
-    return float(m.group(1)) if m else None
+    m = re.search(r"updated in ([0-9]+(?:\.[0-9]+)?)\s*(ms|s)\b", status_text)
+    return None if not m else float(m.group(1)) * (1.0 if m.group(2) == "ms" else 1e3)
 
 
 class Student:
@@ -191,11 +191,13 @@ async def _open_lab(page, hub, st, deadline):
 
 
 async def _move(page, slider_text, value, quiet_ms, timeout_s):
-    """Type ``value`` into the readout of the slider labelled ``slider_text``; (ms, status text)."""
+    """Type ``value`` where the slider labelled ``slider_text`` takes typed input (the box beside
+    it, ``.robsat-entry``, or else the slider's own readout) and press Enter; (ms, status text)."""
     slider = page.locator(".widget-slider", has_text=slider_text).first
-    readout = slider.locator(".widget-readout")
+    box = page.locator(".robsat-entry", has=page.locator(".widget-slider", has_text=slider_text)).locator("input")
+    target = box.first if await box.count() else slider.locator(".widget-readout")
     await page.evaluate(ARM_JS)
-    await readout.click()
+    await target.click()
     await page.keyboard.press("Control+A")
     await page.keyboard.type(f"{value:g}")
     await page.keyboard.press("Enter")
@@ -421,7 +423,7 @@ def _print_report(args, settings, students, report):
               f"per θ move {_median([s.cpu_theta for s in ok]):.3f}; hub + proxy + culler during the class "
               f"{sum(report.get('hub_proxy_cpu_s', [])):.1f}; the browsers {report.get('browser_cpu_s', 0):.1f}")
     errors = [e for s in students for e in s.errors]
-    blocked = sorted({urlsplit(u).hostname for s in students for u in s.blocked})
+    blocked = sorted({u.split("?")[0] for s in students for u in s.blocked})[:4]
     print(f"browsers: {len(errors)} JavaScript error(s){': ' + errors[0] if errors else ''}; "
           f"{sum(len(s.blocked) for s in students)} request(s) to other hosts (refused) {blocked if blocked else ''}")
     print(f"culling ({settings['which']}): kernel idle {settings['CLASSROOM_IDLE_KERNEL_S']} s, "

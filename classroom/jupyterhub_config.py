@@ -42,8 +42,12 @@ REPO = Path(__file__).resolve().parent.parent
 RUN = Path(os.environ.get("CLASSROOM_RUN", REPO / "classroom" / "run"))
 # the environment JupyterHub runs from (make classroom: the project's .venv) serves the students too
 VENV_BIN = Path(sys.executable).parent
-# the design cache every kernel reads (the one `make book` and `make atlas` fill)
+# the design cache every kernel reads (the one `make book` fills) and the design atlas
+# (`make atlas`; robsat_lib finds it under .cache/atlas unless ROBSAT_ATLAS says elsewhere)
 CACHE = os.environ.get("ROBSAT_CACHE") or str(REPO / ".cache" / "experiments")
+ATLAS = os.environ.get("ROBSAT_ATLAS") or str(REPO / ".cache" / "atlas")
+# Voilà's page template without a CDN (classroom/share/jupyter/voila/templates/robsat, `make voila`'s)
+VOILA_SHARE = str(REPO / "classroom" / "share" / "jupyter")
 RUN.mkdir(parents=True, exist_ok=True)
 
 c = get_config()  # noqa: F821  (provided by JupyterHub when it reads this file)
@@ -122,13 +126,18 @@ c.Spawner.default_url = OPEN_PAGE
 # JUPYTERHUB_ACTIVITY_INTERVAL: each server tells the hub of its students' activity as often as
 # the culler looks (the default, 5 min, let a server look idle up to 5 min longer than it was)
 ACTIVITY_S = min(300, CULL_EVERY_S)
-c.Spawner.environment = {"ROBSAT_CACHE": CACHE, "PYTHONPATH": str(REPO),
+c.Spawner.environment = {"ROBSAT_CACHE": CACHE, "ROBSAT_ATLAS": ATLAS, "PYTHONPATH": str(REPO),
                          "PATH": f"{VENV_BIN}:{os.environ.get('PATH', '')}",
+                         "JUPYTER_PATH": os.pathsep.join(filter(None, [VOILA_SHARE, os.environ.get("JUPYTER_PATH")])),
                          "JUPYTERHUB_ACTIVITY_INTERVAL": str(ACTIVITY_S)}
-c.JupyterHub.last_activity_interval = ACTIVITY_S     # the proxy's record of each route, as often
 c.Spawner.args = [f"--MappingKernelManager.cull_idle_timeout={IDLE_KERNEL_S}",
                   f"--MappingKernelManager.cull_interval={CULL_EVERY_S}",
-                  "--MappingKernelManager.cull_connected=False"]
+                  "--MappingKernelManager.cull_connected=False",
+                  # Voilà's page, with nothing from a CDN: its template (Font Awesome from npm) and
+                  # no MathJax (inside a Jupyter server Voilà's page would fetch it from cdnjs)
+                  "--VoilaConfiguration.template=robsat",
+                  "--ServerApp.tornado_settings=mathjax_url=null",
+                  "--ServerApp.tornado_settings=mathjax_config=null"]
 if os.geteuid() == 0:                        # a container run as root: Jupyter refuses root without this
     c.Spawner.args.append("--allow-root")
 # A local process cannot be capped by the hub: these are advertised to the server (and enforced

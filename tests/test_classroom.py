@@ -62,8 +62,14 @@ def test_servers_are_limited_culled_and_open_on_the_lab(monkeypatch):
     assert c.Spawner.default_url == "/voila/render/lab.ipynb"
     assert Path(c.Spawner.cmd[0]).name == "jupyterhub-singleuser"
     assert Path(c.Spawner.cmd[0]).parent == Path(sys.executable).parent    # the hub's own environment
-    assert c.Spawner.environment["ROBSAT_CACHE"] == os.environ.get("ROBSAT_CACHE",
-                                                                   str(REPO / ".cache" / "experiments"))
+    env = c.Spawner.environment
+    assert env["ROBSAT_CACHE"] == os.environ.get("ROBSAT_CACHE", str(REPO / ".cache" / "experiments"))
+    assert env["ROBSAT_ATLAS"] == os.environ.get("ROBSAT_ATLAS", str(REPO / ".cache" / "atlas"))   # make atlas's
+    # Voilà's page: the template with nothing from a CDN, found first on the Jupyter data path
+    assert "--VoilaConfiguration.template=robsat" in c.Spawner.args
+    assert "--ServerApp.tornado_settings=mathjax_url=null" in c.Spawner.args          # no MathJax from cdnjs
+    template = Path(env["JUPYTER_PATH"].split(os.pathsep)[0]) / "voila" / "templates" / "robsat" / "index.html.j2"
+    assert template.exists()
 
 
 def test_the_lecturer_settings_come_from_the_environment(monkeypatch):
@@ -77,7 +83,7 @@ def test_the_lecturer_settings_come_from_the_environment(monkeypatch):
         c.Spawner.args)
     assert "--cull-every=7" in c.JupyterHub.services[0]["command"]
     # the servers report activity as often as the culler looks, so it never culls on stale news
-    assert c.Spawner.environment["JUPYTERHUB_ACTIVITY_INTERVAL"] == "7" and c.JupyterHub.last_activity_interval == 7
+    assert c.Spawner.environment["JUPYTERHUB_ACTIVITY_INTERVAL"] == "7"
     assert c.Spawner.default_url == "/lab/tree/lab_chapter.ipynb"
 
 
