@@ -257,7 +257,7 @@ def test_voila_live_box_updates_the_peak_table_and_says_when_it_clamps(voila_pag
 
     _type(page, _box(page, "θ1 (k1)"), "5")
     page.locator(".robsat-clamped").first.wait_for(timeout=60_000)
-    assert "θ1 (k1): 5 is outside the slider's range -0.9 … 1.5; set to 1.5." in status()
+    assert "θ1 (k1): 5 is outside the slider's range −0.9 … 1.5; set to 1.5." in status()
     assert _box(page, "θ1 (k1)").input_value() == "1.5"
     page.locator(".robsat-clamped").first.scroll_into_view_if_needed()
     page.screenshot(path=str(SCREENSHOTS / "lab-voila-clamped.png"))
@@ -265,6 +265,6 @@ def test_voila_live_box_updates_the_peak_table_and_says_when_it_clamps(voila_pag
     page.get_by_role("button", name="Reset to the paper's design").click()
     page.wait_for_function("() => { const s = document.querySelector('.robsat-status');"   # not while solving
                            " return s && s.parentElement.innerText.includes('Remark 2'); }", timeout=120_000)
-    assert _box(page, "θ_e (box)").input_value() == "0.4" and "θ = (1.5, 0, 0, 0, 0, 0)" in table.inner_text()
+    assert _box(page, "θₑ (box)").input_value() == "0.4" and "θ = (1.5, 0, 0, 0, 0, 0)" in table.inner_text()
     table.scroll_into_view_if_needed()
     page.screenshot(path=str(SCREENSHOTS / "lab-voila-table.png"))

@@ -159,7 +159,7 @@ def test_theta_outside_the_certified_box_is_flagged_with_what_the_simulation_sho
     assert "robsat-outside" not in lab.status.value
     lab.theta[4].value = 0.6                     # θ_e = 0.4
     assert "robsat-outside" in lab.status.value
-    assert "max|θ_i| = 0.6 &gt; θ_e = 0.4" in lab.status.value or "max|θ_i| = 0.6 > θ_e = 0.4" in lab.status.value
+    assert "max|θᵢ| = 0.6 &gt; θₑ = 0.4" in lab.status.value or "max|θᵢ| = 0.6 > θₑ = 0.4" in lab.status.value
     assert "peak drift" in lab.status.value and "free decay" in lab.status.value
     lab.theta_e.value = 0.6                      # now the box covers it
     assert "robsat-outside" not in lab.status.value
@@ -305,7 +305,7 @@ def test_the_proposed_law_runs_at_the_labs_force_limit():
     lab = L.Lab(designer=greedy, lqr=fixed_lqr, u_max=1000.0)
     prop = dict(lab.shown["runs"])["robust saturation"]
     assert prop.peak_force == pytest.approx(1000.0)      # saturated (Fig. 5): the law's own limit, not 700 N
-    assert "u_max = 1000 N" in lab.table.value
+    assert "uₘₐₓ = 1000\u00a0N" in lab.table.value
 
 
 def test_the_twin_script_is_package_data():
@@ -382,7 +382,7 @@ def test_a_typed_value_outside_the_range_is_clamped_with_a_note(lab):
     box.value = 5.0                            # what typing 5 + Enter in the box sends
     assert th1.value == 1.5 and box.value == 1.5 and len(lab.history) == n + 1
     assert "robsat-clamped" in lab.status.value
-    assert "θ1 (k1): 5 is outside the slider's range -0.9 … 1.5; set to 1.5." in lab.status_text()
+    assert "θ1 (k1): 5 is outside the slider's range −0.9 … 1.5; set to 1.5." in lab.status_text()
     assert lab.setting()["theta"][0] == 1.5 and "θ outside the certified box" in lab.status_text()
     box.value = 7.0                            # clamps to the value it has: no update, still a note
     assert len(lab.history) == n + 1 and box.value == 1.5 and "7 is outside" in lab.status_text()
@@ -392,12 +392,12 @@ def test_a_typed_value_outside_the_range_is_clamped_with_a_note(lab):
     assert box.value == 0.2 and "robsat-clamped" not in lab.status.value
     mu = lab.boxes[lab.mu_a]
     mu.value = 1e9                             # the log slider's range is 10**0 … 10**7
-    assert lab.mu_a.value == 1e7 and "μ_a: 1e+09 is outside the slider's range 1 … 1e+07" in lab.status_text()
+    assert lab.mu_a.value == 1e7 and "μₐ: 10⁹ is outside the slider's range 1 … 10⁷" in lab.status_text()
     mu.value = -3.0
     assert lab.mu_a.value == 1.0 and mu.value == 1.0 and "set to 1." in lab.status_text()
     lab.set(theta_e=3.0, delta_fraction=0.0)   # from Python: the same clamp, the same notes
     assert lab.theta_e.value == 1.0 and lab.delta_fraction.value == 0.05
-    assert lab.status_text().count("is outside the slider's range") == 2 and lab.notes[0].startswith("θ_e (box)")
+    assert lab.status_text().count("is outside the slider's range") == 2 and lab.notes[0].startswith("θₑ (box)")
     lab.link_k.value = True
     lab.boxes[lab.theta[1]].value = -2.0       # a linked slider: the group follows the clamped value
     assert [s.value for s in lab.theta[:3]] == [-0.9] * 3 and [lab.boxes[s].value for s in lab.theta[:3]] == [-0.9] * 3
@@ -437,7 +437,7 @@ def test_the_reset_button_solves_the_papers_design_with_the_real_engine():
 
 
 def test_the_mu_a_note_is_shown_exactly_under_the_scale_free_normalisation(lab):
-    assert "μ_a cannot change this design" in lab.mu_note.value and lab.normalization.value == "min_trace"
+    assert "μₐ cannot change this design" in lab.mu_note.value and lab.normalization.value == "min_trace"
     lab.normalization.value = "radius"
     assert lab.mu_note.value == ""
     lab.normalization.value = "min_trace"

@@ -33,6 +33,32 @@ def _nice_ticks(lo, hi, n=5):
     return np.arange(np.ceil(lo / step) * step, hi + 0.5 * step, step), step
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def readable(v: float, digits: int = 4) -> str:
+    """A number for people: "34 320", "0.0317", "5·10⁵" (no e-notation; thin no-break spaces).
+
+    At most ``digits`` significant digits (trailing zeros dropped); 10⁻³ ≤ |v| < 10⁷ prints
+    positionally (thousands grouped), anything else as mantissa·10ᵏ.
+    """
+    v = float(v)
+    if not np.isfinite(v):
+        return "∞" if v > 0 else ("−∞" if v < 0 else "NaN")
+    if v == 0:
+        return "0"
+    mant, exp = f"{v:.{digits - 1}e}".split("e")
+    exp = int(exp)
+    if -3 <= exp < 7:
+        text = f"{float(f'{v:.{digits}g}'):,.{max(0, digits - 1 - exp)}f}".replace(",", "\u202f")
+        text = text.rstrip("0").rstrip(".") if "." in text else text
+    else:
+        mant = mant.rstrip("0").rstrip(".")
+        text = ("" if mant in ("1", "-1") else mant + "·") + "10" + str(exp).translate(_SUPERSCRIPT)
+        text = ("−" + text[1:]) if mant == "-1" else text
+    return text.replace("-", "−")
+
+
 def _fmt(v):
     if abs(v) < 1e-9:
         return "0"
@@ -128,7 +154,7 @@ def figure_svg(state: LabState) -> str:
     """The three panels of Figs. 2-3 (drift of story 1, absolute acceleration of floor 3, force)."""
     runs = state.runs
     panels = [("drift of story 1", "d₁ (cm)", [(n, r.drift1) for n, r in runs]),
-              ("absolute acceleration of floor 3", "ẍ_a3 (m/s²)", [(n, r.acc3) for n, r in runs]),
+              ("absolute acceleration of floor 3", "ẍₐ₃ (m/s²)", [(n, r.acc3) for n, r in runs]),
               ("control force", "u (N)", [(n, r.force) for n, r in runs if n != "no control"])]
     return svg_panels(runs[0][1].t, panels, stale_note=state.stale)
 
@@ -137,9 +163,9 @@ def table_html(state: LabState, pga_g: float, u_max: float) -> str:
     """The peak table of what is shown, with a caption naming θ, the record, u_max and δ."""
     s, design = state.shown, state.shown_design
     th = ", ".join(f"{v:g}" for v in s.theta)
-    cap = f"θ = ({th}); {RECORD_LABELS[s.record]} scaled to {pga_g:g} g; u_max = {u_max:g} N"
+    cap = f"θ = ({th}); {RECORD_LABELS[s.record]} scaled to {pga_g:g}\u00a0g; uₘₐₓ = {u_max:g}\u00a0N"
     if design.usable:
-        cap += f"; δ = {s.delta_fraction:g}·δ_max = {s.delta_fraction * design.delta_max:.4g}"
+        cap += f"; δ = {s.delta_fraction:g}·δₘₐₓ = {readable(s.delta_fraction * design.delta_max)}"
     if state.stale:
         cap = f"<b style='color:#b42318'>[{html.escape(state.stale)}]</b> " + cap
     return peak_table_html(state.runs, cap)
@@ -147,7 +173,7 @@ def table_html(state: LabState, pga_g: float, u_max: float) -> str:
 
 def solving_html(theta_e, normalization, lmis) -> str:
     """The status line while Theorem 1 is being solved."""
-    return (f"<span style='color:#666'>solving {LMI_LABELS[lmis]} on |θ_i| ≤ {theta_e:g} "
+    return (f"<span style='color:#666'>solving {LMI_LABELS[lmis]} on |θᵢ| ≤ {theta_e:g} "
             f"({NORMALIZATION_LABELS[normalization]})…</span>")
 
 
@@ -184,11 +210,12 @@ def status_html(state: LabState, Ma, *, elapsed=None, new_sims=None, notes=()) -
     s, design, prop = state.settings, state.design, state.proposed
     col = STATUS_COLORS.get(design.status, "#000")
     head = (f"<span class='robsat-status' data-status='{design.status}' style='color:{col};font-weight:bold'>"
-            f"{design.status.upper()}</span> — {LMI_LABELS[s.lmis]} on |θ_i| ≤ {s.theta_e:g}, "
-            f"M_a = diag({', '.join(f'{m:.3g}' for m in Ma)}), {NORMALIZATION_LABELS[s.normalization]}")
+            f"{design.status.upper()}</span> — {LMI_LABELS[s.lmis]} on |θᵢ| ≤ {s.theta_e:g}, "
+            f"Mₐ = diag({', '.join(readable(m, 3) for m in Ma)}), {NORMALIZATION_LABELS[s.normalization]}")
     if design.usable:
         g = s.delta_fraction * design.delta_max * np.asarray(design.switching)
-        head += (f"; δ_max = {design.delta_max:.4g}, gain ‖δ·BᵀP0‖ = {np.linalg.norm(g):.4g} N/(unit state)"
+        head += (f"; δₘₐₓ = {readable(design.delta_max)}, gain ‖δ·BᵀP₀‖ = {readable(np.linalg.norm(g))}"
+                 " N/(unit state)"
                  f" <span style='color:#666'>(LMIs solved in {design.solve_time:.2f} s"
                  f"{', read from the design atlas' if design.source == 'atlas' else ''})</span>")
     else:
@@ -202,7 +229,7 @@ def status_html(state: LabState, Ma, *, elapsed=None, new_sims=None, notes=()) -
     worst = max(abs(v) for v in s.theta)
     if worst > s.theta_e + 1e-12:
         msg = (f"<span class='robsat-outside' style='color:#b54708;font-weight:bold'>θ outside the certified box"
-               f"</span> (max|θ_i| = {worst:g} > θ_e = {s.theta_e:g}): Theorem 1 guarantees nothing here.")
+               f"</span> (max|θᵢ| = {worst:g} > θₑ = {s.theta_e:g}): Theorem 1 guarantees nothing here.")
         if prop is not None:
             if prop.diverged:
                 msg += " The simulation <b>diverged</b>."
@@ -217,10 +244,10 @@ def status_html(state: LabState, Ma, *, elapsed=None, new_sims=None, notes=()) -
 
 
 #: Why μ_a cannot change a design under the scale-free normalisation (see :func:`mu_a_note_html`).
-MU_A_NOTE = ("μ_a cannot change this design. With the scale-free P the LMIs are homogeneous in (P, N_i, M_a) "
-             "and are solved for M_a/‖M_a‖: multiplying μ_a by c multiplies P by c and divides δ_max by c, "
-             "and nothing else — the verdict, the gain δ·BᵀP0 at a given δ/δ_max, the law (16) and the plots "
-             "stay the same, up to rounding. Only the shape of M_a acts here; with the bounded P, μ_a does.")
+MU_A_NOTE = ("μₐ cannot change this design. With the scale-free P the LMIs are homogeneous in (P, Nᵢ, Mₐ) "
+             "and are solved for Mₐ/‖Mₐ‖: multiplying μₐ by c multiplies P by c and divides δₘₐₓ by c, "
+             "and nothing else — the verdict, the gain δ·BᵀP₀ at a given δ/δₘₐₓ, the law (16) and the plots "
+             "stay the same, up to rounding. Only the shape of Mₐ acts here; with the bounded P, μₐ does.")
 
 
 def mu_a_note_html(normalization: str) -> str:

@@ -16,13 +16,13 @@
   }
   function title(i, j, l, c, p) {
     var d = L.designs[i][l][j];
-    var text = 'design |θ_i| ≤ ' + L.te[i] + ', μ_a = ' + L.mu[j] + ' (' + L.shape + '), ' + L.lmis[l] +
+    var text = 'design |θᵢ| ≤ ' + L.te[i] + ', μₐ = ' + L.mu[j] + ' (' + L.shape + '), ' + L.lmis[l] +
       '; plant: ' + L.cases[c];
     var flag = L.outside[i][c];
     if (flag) text += "<br><span style='color:#b42318'><b>⚠ " + flag + '</b></span>';
     if (d[0] !== 'certified' || !p) return text + '<br>' + d[0].toUpperCase() + ': no controller (traces: no control, LQR)';
-    return text + '<br>CERTIFIED, δ_max = ' + d[1] + ', gain ‖δ_max·BᵀP0‖ = ' + d[2] +
-      '<br>robust saturation peaks: d₁ ' + p.peaks[0] + ' cm, ẍ_a3 ' + p.peaks[1] + ' m/s², |u| ' + p.peaks[2] + ' N';
+    return text + '<br>CERTIFIED, δₘₐₓ = ' + d[1] + ', gain ‖δₘₐₓ·BᵀP₀‖ = ' + d[2] +
+      '<br>robust saturation peaks: d₁ ' + p.peaks[0] + ' cm, ẍₐ₃ ' + p.peaks[1] + ' m/s², |u| ' + p.peaks[2] + ' N';
   }
   function wire(gd) {
     var idx = {te: data.i0, mu: data.j0, lm: data.l0, th: data.c0};

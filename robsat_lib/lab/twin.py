@@ -30,7 +30,7 @@ from ..paper import FIG3_THETA, PGA_G, THETA_E, U_MAX
 from .designs import LMI_LABELS, PAPER_MU_A, THETA_E_SLIDER, _lqr_on_disk, _paper_building, default_designer
 from .designs import ma_shape as ma_shape_of
 from .model import Settings, simulate_run
-from .render import _COLORS
+from .render import _COLORS, readable
 
 __all__ = ["twin_grid", "twin_figure", "twin_html", "outside_flags", "TWIN_CASES"]
 
@@ -179,7 +179,7 @@ def outside_flags(grid) -> list:
         row = []
         for th in grid["case_theta"]:
             m = float(np.max(np.abs(th)))
-            row.append(f"plant outside the design box: max|θ_i| = {m:g} > θ_e = {te:g}, so Theorem 1 "
+            row.append(f"plant outside the design box: max|θᵢ| = {m:g} > θₑ = {te:g}, so Theorem 1 "
                        "guarantees nothing here" if m > te * (1 + 1e-12) else "")
         out.append(row)
     return out
@@ -187,12 +187,12 @@ def outside_flags(grid) -> list:
 
 def _labels(grid) -> dict:
     """The pieces the title is made of (also used by ``twin.js``): pre-formatted text."""
-    status = [[[[d["status"], f"{d['delta_max']:.4g}", f"{d['gain']:.4g}"] for d in col] for col in row]
+    status = [[[[d["status"], readable(d["delta_max"]), readable(d["gain"])] for d in col] for col in row]
               for row in grid["designs"]]
-    shape = "the paper's shape of M_a" if grid["ma_shape"] == "paper" else f"M_a shape {grid['ma_shape']}"
+    shape = "the paper's shape of Mₐ" if grid["ma_shape"] == "paper" else f"Mₐ shape {grid['ma_shape']}"
     cases = [c if len(set(th)) == 1 else f"{c}, θ = ({', '.join(f'{v:+g}' for v in th)})"
              for c, th in zip(grid["cases"], grid["case_theta"])]
-    return {"te": [f"{v:g}" for v in grid["theta_e"]], "mu": [f"{v:.3g}" for v in grid["mu_a"]], "shape": shape,
+    return {"te": [f"{v:g}" for v in grid["theta_e"]], "mu": [readable(v, 3) for v in grid["mu_a"]], "shape": shape,
             "lmis": [_LMI_SHORT.get(k, k) for k in grid["lmis"]], "cases": cases,
             "designs": status, "outside": outside_flags(grid)}
 
@@ -200,15 +200,15 @@ def _labels(grid) -> dict:
 def _title(lab, i, j, l, c, peaks) -> str:
     """The figure's title for indices (i, j, l, c); ``twin.js`` builds the same text in the browser."""
     st, dm, gain = lab["designs"][i][l][j]
-    text = (f"design |θ_i| ≤ {lab['te'][i]}, μ_a = {lab['mu'][j]} ({lab['shape']}), {lab['lmis'][l]}; "
+    text = (f"design |θᵢ| ≤ {lab['te'][i]}, μₐ = {lab['mu'][j]} ({lab['shape']}), {lab['lmis'][l]}; "
             f"plant: {lab['cases'][c]}")
     flag = lab["outside"][i][c]
     if flag:
         text += f"<br><span style='color:#b42318'><b>⚠ {flag}</b></span>"
     if st != "certified" or peaks is None:
         return text + f"<br>{st.upper()}: no controller (traces: no control, LQR)"
-    return (text + f"<br>CERTIFIED, δ_max = {dm}, gain ‖δ_max·BᵀP0‖ = {gain}<br>robust saturation peaks: "
-            f"d₁ {peaks[0]} cm, ẍ_a3 {peaks[1]} m/s², |u| {peaks[2]} N")
+    return (text + f"<br>CERTIFIED, δₘₐₓ = {dm}, gain ‖δₘₐₓ·BᵀP₀‖ = {gain}<br>robust saturation peaks: "
+            f"d₁ {peaks[0]} cm, ẍₐ₃ {peaks[1]} m/s², |u| {peaks[2]} N")
 
 
 def _prop_run(grid, i, j, l, c):
@@ -232,7 +232,7 @@ def twin_figure(grid, i0=None, j0=None, l0=None, c0=None):
                         subplot_titles=("drift of story 1", "absolute acceleration of floor 3", "control force"))
     nc, lq = grid["base"][c0]
     p = _prop_run(grid, i0, j0, l0, c0)
-    for row, name, unit in ((1, "drift1", "d₁ (cm)"), (2, "acc3", "ẍ_a3 (m/s²)"), (3, "force", "u (N)")):
+    for row, name, unit in ((1, "drift1", "d₁ (cm)"), (2, "acc3", "ẍₐ₃ (m/s²)"), (3, "force", "u (N)")):
         for label, run in (("no control", nc), ("LQR", lq), ("robust saturation", p)):
             if row == 3 and label == "no control":
                 continue
@@ -254,8 +254,8 @@ def twin_figure(grid, i0=None, j0=None, l0=None, c0=None):
         height=1240, margin=dict(t=160, b=380, l=70, r=20), template="plotly_white",
         title=dict(text=_title(lab, i0, j0, l0, c0, peaks), font=dict(size=12), x=0.01, y=0.99, yanchor="top"),
         legend=dict(orientation="h", yanchor="bottom", y=1.02, x=1.0, xanchor="right"),
-        sliders=[slider("te", lab["te"], i0, "design box θ_e = ", -0.07),
-                 slider("mu", lab["mu"], j0, "μ_a = ", -0.16),
+        sliders=[slider("te", lab["te"], i0, "design box θₑ = ", -0.07),
+                 slider("mu", lab["mu"], j0, "μₐ = ", -0.16),
                  slider("lm", ["Theorem 1", "Remark 2 (paper)"] if grid["lmis"] == ["exact", "relaxed"]
                         else lab["lmis"], l0, "LMIs: ", -0.25, x=0.08, length=0.5),
                  slider("th", list(grid["cases"]), c0, "actual plant: ", -0.34, x=0.04, length=0.86)])

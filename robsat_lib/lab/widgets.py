@@ -73,13 +73,13 @@ def build_controls(W, names, groups, s: Settings) -> SimpleNamespace:
         theta=[slider(value=0.0, **THETA_SLIDER, description=f"θ{i + 1} ({nm})")
                for i, nm in enumerate(names)],
         link_k=link("stiffness", groups[0]), link_c=link("damping", groups[1]),
-        theta_e=slider(value=s.theta_e, **THETA_E_SLIDER, description="θ_e (box)"),
-        mu_a=slider(W.FloatLogSlider, value=s.mu_a, **MU_A_SLIDER, description="μ_a"),
-        ma_shape=menu({"identity": "M_a = μ_a·I", "paper": "M_a = μ_a·diag(1,1,1,1e-3,1e-3,1e-3)"}, s.ma_shape,
+        theta_e=slider(value=s.theta_e, **THETA_E_SLIDER, description="θₑ (box)"),
+        mu_a=slider(W.FloatLogSlider, value=s.mu_a, **MU_A_SLIDER, description="μₐ"),
+        ma_shape=menu({"identity": "Mₐ = μₐ·I", "paper": "Mₐ = μₐ·diag(1 ×3, 10⁻³ ×3)"}, s.ma_shape,
                       "shape"),
-        paper_button=W.Button(description="paper's M_a = diag(5e5,5e5,5e5,5e2,5e2,5e2)",
+        paper_button=W.Button(description="paper's Mₐ = diag(5·10⁵ ×3, 500 ×3)",
                               layout=W.Layout(width="330px")),
-        delta_fraction=slider(value=s.delta_fraction, **DELTA_FRACTION_SLIDER, description="δ / δ_max"),
+        delta_fraction=slider(value=s.delta_fraction, **DELTA_FRACTION_SLIDER, description="δ / δₘₐₓ"),
         normalization=menu(NORMALIZATION_LABELS, s.normalization, "P"), lmis=menu(LMI_LABELS, s.lmis, "LMIs"),
         record=menu(RECORD_LABELS, s.record, "record"),
         paper_design_button=W.Button(description="Reset to the paper's design", layout=W.Layout(width="330px"),
@@ -254,8 +254,8 @@ class Lab:
             return slider.value
         out = min(max(value, lo), hi)
         if out != value:
-            self._pending.append(f"{name}: {value:g} is outside the slider's range {lo:g} … {hi:g}; "
-                                 f"set to {out:g}.")
+            self._pending.append(f"{name}: {render.readable(value)} is outside the slider's range "
+                                 f"{render.readable(lo)} … {render.readable(hi)}; set to {render.readable(out)}.")
         return out
 
     def _sync_box(self, box, change):
