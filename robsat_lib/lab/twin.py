@@ -35,7 +35,7 @@ from .render import _COLORS, readable
 __all__ = ["twin_grid", "twin_figure", "twin_html", "outside_flags", "TWIN_CASES"]
 
 #: the plants of the twin: the nominal building, Table 4's ±0.4 on every θ_i and Fig. 3's mix
-TWIN_CASES = (("nominal", (0.0,) * 6), ("all θ_i = +0.4", (0.4,) * 6), ("all θ_i = −0.4", (-0.4,) * 6),
+TWIN_CASES = (("nominal", (0.0,) * 6), ("all θᵢ = +0.4", (0.4,) * 6), ("all θᵢ = −0.4", (-0.4,) * 6),
               ("Fig. 3", tuple(FIG3_THETA)))
 _LMI_SHORT = {"exact": "Theorem 1's LMIs (13), (15), (19)", "relaxed": "Remark 2's LMIs (25)-(27)"}
 _GAIN_RTOL = 1e-9    # two gains this close give the same simulation to rounding: one run serves both
