@@ -13,12 +13,13 @@ chromium, one browser context per student, every request to another host refused
    starts their server, which opens on the configured first page (Voilà rendering the lab
    inside the student's own server); "page ready" is the moment the lab's status line, peak
    table and θ_e slider are in the page (time from opening the login page);
-3. each student makes ``--design-moves`` moves of θ_e and ``--theta-moves`` moves of θ1 by typing
-   into the box beside the slider (or the slider's readout, in a lab without boxes) and pressing Enter, ``--think`` seconds apart. A move is timed in
-   the page, from the Enter key to the last change of the lab's outputs (status line, figure,
-   peak table) once the table has changed and a verdict is back in the status line, with
-   ``--quiet`` ms without further change to be sure the update is complete. If the status line
-   reports its own update time ("… N ms"), that is collected too;
+3. each student makes ``--design-moves`` moves of θ_e and ``--theta-moves`` moves of θ1 by
+   typing into the box beside the slider (or the slider's readout, in a lab without boxes) and
+   pressing Enter, ``--think`` seconds apart. A move is timed in the page, from the Enter key to
+   the last change of the lab's outputs (status line, figure, peak table) once the table has
+   changed and a verdict is back in the status line, with ``--quiet`` ms without further change
+   to be sure the update is complete. If the status line reports its own update time ("… N ms"),
+   that is collected too;
 4. when every student is done, all tabs are closed (``--leave close``: a real close, the page's
    ``beforeunload`` runs; ``--leave crash``: the tab vanishes without it, like a laptop lid
    shut), and the kernels and servers left are counted every ``--poll`` s until none is left
@@ -94,8 +95,10 @@ THETA_VALUES = (0.1, 0.2, 0.3, -0.1, -0.2, 0.15, -0.3, 0.25, -0.15, 0.05)  # θ1
 # The lab is ready when its status line (a verdict), its peak table and its θ_e slider are in
 # the page. The outputs (the ipywidgets HTML widgets holding status, figure and table) are
 # marked once and watched by a MutationObserver that stamps the time of every change.
+# The θ_e slider's label: "θₑ (box)" (or "θ_e (box)" in the lab's earlier pages).
+THETA_E_LABELS = ("θₑ", "θ_e")
 READY_JS = """() => !!document.querySelector('.robsat-status') && !!document.querySelector('table.robsat-peaks')
-  && [...document.querySelectorAll('.widget-slider')].some(e => e.textContent.includes('θ_e'))"""
+  && [...document.querySelectorAll('.widget-slider')].some(e => /θₑ|θ_e/.test(e.textContent))"""
 INSTALL_JS = """() => {
   const box = el => el && (el.closest('.widget-html') || el.parentElement);
   const status = box(document.querySelector('.robsat-status'));
@@ -190,6 +193,14 @@ async def _open_lab(page, hub, st, deadline):
                 await page.click("#login_submit", no_wait_after=True)
 
 
+async def _label(page, labels):
+    """The first of ``labels`` that a slider of the page shows."""
+    for label in labels:
+        if await page.locator(".widget-slider", has_text=label).count():
+            return label
+    raise RuntimeError(f"no slider labelled {' or '.join(labels)} in the page")
+
+
 async def _move(page, slider_text, value, quiet_ms, timeout_s):
     """Type ``value`` where the slider labelled ``slider_text`` takes typed input (the box beside
     it, ``.robsat-entry``, or else the slider's own readout) and press Enter; (ms, status text)."""
@@ -219,7 +230,7 @@ async def _student(browser, hub, st, args, arrive, all_done, leave):
         if not await page.evaluate(INSTALL_JS):
             raise RuntimeError("the lab's outputs were not found in the page")
         for kind, label, values, out, rep in (
-                ("design", "θ_e", DESIGN_VALUES, st.design_ms, st.design_reported),
+                ("design", await _label(page, THETA_E_LABELS), DESIGN_VALUES, st.design_ms, st.design_reported),
                 ("theta", "θ1", THETA_VALUES, st.theta_ms, st.theta_reported)):
             n = args.design_moves if kind == "design" else args.theta_moves
             seq = [values[(st.k + i) % len(values)] for i in range(n)]

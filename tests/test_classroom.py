@@ -113,7 +113,7 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 CULL = {"CLASSROOM_IDLE_KERNEL_S": "20", "CLASSROOM_CULL_EVERY_S": "5", "CLASSROOM_IDLE_SERVER_S": "3600"}
 LECTURER, STUDENT = ("lecturer", "Lecturer-pass-2026"), ("student1", "Student-pass-2026")
 READY_JS = ("() => !!document.querySelector('.robsat-status') && !!document.querySelector('table.robsat-peaks')"
-            " && [...document.querySelectorAll('.widget-slider')].some(e => e.textContent.includes('θ_e'))")
+            " && [...document.querySelectorAll('.widget-slider')].some(e => /θₑ|θ_e/.test(e.textContent))")
 
 
 def _harness():
