@@ -16,20 +16,38 @@ ADMINS = set(filter(None, os.environ.get("CLASSROOM_ADMINS", "lecturer").split("
 # Students sign up with a username and a password; an admin authorises each new account at
 # /hub/authorize. Set CLASSROOM_OPEN_SIGNUP=1 only on a network that only the class can reach.
 OPEN_SIGNUP = os.environ.get("CLASSROOM_OPEN_SIGNUP", "0") == "1"
-# How many students' servers may run at once, and how many may start at the same moment.
+# How many students' servers may run at once, and how many start at the same moment (the others
+# wait their turn on the "server starting" page; nobody is turned away with "too many users").
+# By default a class that logs in together starts together: measured with 10 students on 2
+# cores, that served the tenth page sooner than starting 2 at a time (the starts wait on the hub
+# as much as on the processors).
 MAX_SERVERS = int(os.environ.get("CLASSROOM_MAX_SERVERS", "30"))
-MAX_STARTING = int(os.environ.get("CLASSROOM_MAX_STARTING", "4"))
-# A server with no activity for this long (s) is stopped; an idle kernel inside one sooner.
+MAX_STARTING = int(os.environ.get("CLASSROOM_MAX_STARTING", str(MAX_SERVERS)))
+# A student's server with no activity for this long (s) is stopped (its memory is freed). A kernel
+# that no tab is connected to any more (a closed or reloaded tab: each page load starts a kernel)
+# is shut down after this long idle; a kernel with its tab still open is left alone. Both culls
+# run every CLASSROOM_CULL_EVERY_S seconds, so a leftover lives at most IDLE + CULL_EVERY.
 IDLE_SERVER_S = int(os.environ.get("CLASSROOM_IDLE_SERVER_S", "1800"))
-IDLE_KERNEL_S = int(os.environ.get("CLASSROOM_IDLE_KERNEL_S", "600"))
-# What a student sees first: the lab chapter in JupyterLab.
-OPEN_PAGE = "/lab/tree/lab.ipynb"
+IDLE_KERNEL_S = int(os.environ.get("CLASSROOM_IDLE_KERNEL_S", "300"))
+CULL_EVERY_S = int(os.environ.get("CLASSROOM_CULL_EVERY_S", "60"))
+# What a student sees first: the lab alone (classroom/lab_app.ipynb, copied as lab.ipynb into
+# each home) rendered by Voilà inside the student's own server: controls and plots, no code.
+# JupyterLab stays one click away at /user/NAME/lab (the book's chapter is lab_chapter.ipynb).
+# CLASSROOM_OPEN_PAGE=/lab/tree/lab_chapter.ipynb opens the chapter in JupyterLab instead.
+OPEN_PAGE = os.environ.get("CLASSROOM_OPEN_PAGE", "/voila/render/lab.ipynb")
 # ---------------------------------------------------------------------------------------
 
 REPO = Path(__file__).resolve().parent.parent
 # the hub's database, cookie secret and the students' home directories
 RUN = Path(os.environ.get("CLASSROOM_RUN", REPO / "classroom" / "run"))
-VENV_BIN = REPO / ".venv" / "bin"
+# the environment JupyterHub runs from (make classroom: the project's .venv) serves the students too
+VENV_BIN = Path(sys.executable).parent
+# the design cache every kernel reads (the one `make book` fills) and the design atlas
+# (`make atlas`; robsat_lib finds it under .cache/atlas unless ROBSAT_ATLAS says elsewhere)
+CACHE = os.environ.get("ROBSAT_CACHE") or str(REPO / ".cache" / "experiments")
+ATLAS = os.environ.get("ROBSAT_ATLAS") or str(REPO / ".cache" / "atlas")
+# Voilà's page template without a CDN (classroom/share/jupyter/voila/templates/robsat, `make voila`'s)
+VOILA_SHARE = str(REPO / "classroom" / "share" / "jupyter")
 RUN.mkdir(parents=True, exist_ok=True)
 
 c = get_config()  # noqa: F821  (provided by JupyterHub when it reads this file)
@@ -60,35 +78,86 @@ def _templates():
 
 c.JupyterHub.template_paths = _templates()
 
+
+def _queued_spawner(at_once):
+    """SimpleLocalProcessSpawner that starts ``at_once`` servers at a time and returns once each listens.
+
+    Beyond ``at_once`` a start waits its turn (JupyterHub's own limit would answer "too many
+    users, try again in 60 s"). The hub checks a new server with an exponential back-off (0.2 s,
+    0.4 s, … up to 5 s): a server ready after 4.4 s was found at 6.2 s. Watching its port every
+    0.1 s here lets the hub's first check succeed.
+    """
+    import asyncio
+
+    from jupyterhub.spawner import SimpleLocalProcessSpawner
+
+    class QueuedSpawner(SimpleLocalProcessSpawner):
+        _turns = None                                 # one asyncio.Semaphore for the whole hub
+
+        async def start(self):
+            if QueuedSpawner._turns is None:
+                QueuedSpawner._turns = asyncio.Semaphore(at_once)
+            async with QueuedSpawner._turns:
+                ip, port = await super().start()
+                loop = asyncio.get_running_loop()
+                deadline = loop.time() + self.http_timeout
+                while loop.time() < deadline and self.proc.poll() is None:
+                    try:
+                        _reader, writer = await asyncio.wait_for(asyncio.open_connection(ip, port), 2)
+                        writer.close()
+                        break
+                    except (OSError, asyncio.TimeoutError):
+                        await asyncio.sleep(0.1)
+            return ip, port
+
+    return QueuedSpawner
+
+
 # Students' servers: processes of this machine's user, one home directory each under RUN, all
 # with the project's .venv (robsat_lib installed) and one shared design cache on disk.
-c.JupyterHub.spawner_class = "jupyterhub.spawner.SimpleLocalProcessSpawner"
+try:
+    c.JupyterHub.spawner_class = _queued_spawner(MAX_STARTING)
+except ImportError:   # read without JupyterHub installed (tests/test_classroom.py)
+    c.JupyterHub.spawner_class = "jupyterhub.spawner.SimpleLocalProcessSpawner"
 c.SimpleLocalProcessSpawner.home_dir_template = str(RUN / "home" / "{username}")
 c.Spawner.cmd = [str(VENV_BIN / "jupyterhub-singleuser")]
 c.Spawner.default_url = OPEN_PAGE
-c.Spawner.environment = {"ROBSAT_CACHE": str(REPO / ".cache"), "PATH": f"{VENV_BIN}:{os.environ.get('PATH', '')}"}
+# PYTHONPATH: the kernels import robsat_lib from this checkout (the one the config belongs to)
+# JUPYTERHUB_ACTIVITY_INTERVAL: each server tells the hub of its students' activity as often as
+# the culler looks (the default, 5 min, let a server look idle up to 5 min longer than it was)
+ACTIVITY_S = min(300, CULL_EVERY_S)
+c.Spawner.environment = {"ROBSAT_CACHE": CACHE, "ROBSAT_ATLAS": ATLAS, "PYTHONPATH": str(REPO),
+                         "PATH": f"{VENV_BIN}:{os.environ.get('PATH', '')}",
+                         "JUPYTER_PATH": os.pathsep.join(filter(None, [VOILA_SHARE, os.environ.get("JUPYTER_PATH")])),
+                         "JUPYTERHUB_ACTIVITY_INTERVAL": str(ACTIVITY_S)}
 c.Spawner.args = [f"--MappingKernelManager.cull_idle_timeout={IDLE_KERNEL_S}",
-                  "--MappingKernelManager.cull_interval=60",
-                  "--MappingKernelManager.cull_connected=True"]
+                  f"--MappingKernelManager.cull_interval={CULL_EVERY_S}",
+                  "--MappingKernelManager.cull_connected=False",
+                  # Voilà's page, with nothing from a CDN: its template (Font Awesome from npm) and
+                  # no MathJax (inside a Jupyter server Voilà's page would fetch it from cdnjs)
+                  "--VoilaConfiguration.template=robsat",
+                  "--ServerApp.tornado_settings=mathjax_url=null",
+                  "--ServerApp.tornado_settings=mathjax_config=null"]
 if os.geteuid() == 0:                        # a container run as root: Jupyter refuses root without this
     c.Spawner.args.append("--allow-root")
 # A local process cannot be capped by the hub: these are advertised to the server (and enforced
 # by container spawners such as DockerSpawner), not enforced here. One lab kernel needs ~400 MB.
 c.Spawner.mem_limit = "1G"
 c.Spawner.cpu_limit = 1.0
-c.Spawner.start_timeout = 120
 c.Spawner.http_timeout = 90
 c.JupyterHub.active_server_limit = MAX_SERVERS
-c.JupyterHub.concurrent_spawn_limit = MAX_STARTING
+c.JupyterHub.concurrent_spawn_limit = MAX_SERVERS      # waiting in turn (the spawner), never refused
+c.Spawner.start_timeout = 120 + 10 * MAX_SERVERS // max(MAX_STARTING, 1)   # a turn at the end of the queue
 
 
 def _copy_lab(spawner):
-    """Give each student their own copy of the lab notebook (edits never clash)."""
+    """Give each student their own copy of the lab app and of the lab chapter (edits never clash)."""
     home = Path(spawner.home_dir_template.format(username=spawner.user.name))
     home.mkdir(parents=True, exist_ok=True)
-    target = home / "lab.ipynb"
-    if not target.exists():
-        shutil.copy(REPO / "book" / "lab.ipynb", target)
+    for source, name in ((REPO / "classroom" / "lab_app.ipynb", "lab.ipynb"),
+                         (REPO / "book" / "lab.ipynb", "lab_chapter.ipynb")):
+        if not (home / name).exists():
+            shutil.copy(source, home / name)
     spawner.notebook_dir = str(home)
 
 
@@ -102,5 +171,6 @@ c.JupyterHub.load_roles = [{
 }]
 c.JupyterHub.services = [{
     "name": "idle-culler",
-    "command": [sys.executable, "-m", "jupyterhub_idle_culler", f"--timeout={IDLE_SERVER_S}", "--cull-every=60"],
+    "command": [sys.executable, "-m", "jupyterhub_idle_culler", f"--timeout={IDLE_SERVER_S}",
+                "--cull-every=" + str(CULL_EVERY_S)],
 }]
