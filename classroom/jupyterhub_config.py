@@ -96,7 +96,7 @@ def _queued_spawner(at_once):
 
         async def start(self):
             if QueuedSpawner._turns is None:
-                QueuedSpawner._turns = asyncio.Semaphore(at_once)
+                QueuedSpawner._turns = asyncio.Semaphore(max(int(at_once), 1))
             async with QueuedSpawner._turns:
                 ip, port = await super().start()
                 loop = asyncio.get_running_loop()
@@ -114,7 +114,9 @@ def _queued_spawner(at_once):
 
 
 # Students' servers: processes of this machine's user, one home directory each under RUN, all
-# with the project's .venv (robsat_lib installed) and one shared design cache on disk.
+# with the project's .venv (robsat_lib installed) and one shared design cache on disk. They are
+# not isolated from each other or from the hub's files (RUN holds the cookie secret): for a class
+# you trust; SystemdSpawner or DockerSpawner give each student a user or a container of their own.
 try:
     c.JupyterHub.spawner_class = _queued_spawner(MAX_STARTING)
 except ImportError:   # read without JupyterHub installed (tests/test_classroom.py)

@@ -317,6 +317,14 @@ def test_the_labs_designer_answers_from_the_atlas_and_solves_only_off_it(tiny_at
     assert off.source == "derived" and off.status == "certified"
 
 
+def test_a_damaged_atlas_makes_the_lab_solve_not_fail(monkeypatch):
+    def broken(*args, **kwargs):
+        raise KeyError("switching")      # a class file that parses but lacks a field
+    monkeypatch.setattr(A, "lookup", broken)
+    d = D.default_designer(SYSTEM, 0.4, Ma_of(5e5), "min_trace", "exact")
+    assert d.source != "atlas" and d.status == "certified"
+
+
 # ----------------------------------------------------------------------------- dask
 def test_a_dask_local_cluster_client_builds_the_atlas_unchanged(tmp_path):
     distributed = pytest.importorskip("distributed")

@@ -365,7 +365,10 @@ def default_designer(system, theta_e, Ma, normalization, lmis="exact") -> Design
     a direct :func:`theorem1_design`."""
     if same_system(system, _paper_building()):
         from .atlas import lookup
-        hit = lookup(theta_e, Ma, normalization, lmis)
+        try:
+            hit = lookup(theta_e, Ma, normalization, lmis)
+        except Exception:   # a damaged atlas file must never put a traceback in the lab: solve instead
+            hit = None
         if hit is not None:
             return hit
         return _design_on_disk(float(theta_e), tuple(Ma), normalization, lmis)

@@ -165,7 +165,7 @@ def table_html(state: LabState, pga_g: float, u_max: float) -> str:
     th = ", ".join(f"{v:g}" for v in s.theta)
     cap = f"θ = ({th}); {RECORD_LABELS[s.record]} scaled to {pga_g:g}\u00a0g; uₘₐₓ = {u_max:g}\u00a0N"
     if design.usable:
-        cap += f"; δ = {s.delta_fraction:g}·δₘₐₓ = {readable(s.delta_fraction * design.delta_max)}"
+        cap += f"; δ = {s.delta_fraction:g}·δₘₐₓ = {readable(s.delta_fraction * design.delta_max, 3)}"
     if state.stale:
         cap = f"<b style='color:#b42318'>[{html.escape(state.stale)}]</b> " + cap
     return peak_table_html(state.runs, cap)
@@ -214,7 +214,7 @@ def status_html(state: LabState, Ma, *, elapsed=None, new_sims=None, notes=()) -
             f"Mₐ = diag({', '.join(readable(m, 3) for m in Ma)}), {NORMALIZATION_LABELS[s.normalization]}")
     if design.usable:
         g = s.delta_fraction * design.delta_max * np.asarray(design.switching)
-        head += (f"; δₘₐₓ = {readable(design.delta_max)}, gain ‖δ·BᵀP₀‖ = {readable(np.linalg.norm(g))}"
+        head += (f"; δₘₐₓ = {readable(design.delta_max, 3)}, gain ‖δ·BᵀP₀‖ = {readable(np.linalg.norm(g), 3)}"
                  " N/(unit state)"
                  f" <span style='color:#666'>(LMIs solved in {design.solve_time:.2f} s"
                  f"{', read from the design atlas' if design.source == 'atlas' else ''})</span>")

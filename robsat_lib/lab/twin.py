@@ -187,7 +187,7 @@ def outside_flags(grid) -> list:
 
 def _labels(grid) -> dict:
     """The pieces the title is made of (also used by ``twin.js``): pre-formatted text."""
-    status = [[[[d["status"], readable(d["delta_max"]), readable(d["gain"])] for d in col] for col in row]
+    status = [[[[d["status"], readable(d["delta_max"], 3), readable(d["gain"], 3)] for d in col] for col in row]
               for row in grid["designs"]]
     shape = "the paper's shape of Mₐ" if grid["ma_shape"] == "paper" else f"Mₐ shape {grid['ma_shape']}"
     cases = [c if len(set(th)) == 1 else f"{c}, θ = ({', '.join(f'{v:+g}' for v in th)})"
