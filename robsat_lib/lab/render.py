@@ -14,6 +14,7 @@ import re
 
 import numpy as np
 
+from ..reporting import _SUPERSCRIPT   # the one table of superscript digits
 from .designs import LMI_LABELS, NORMALIZATION_LABELS, RECORD_LABELS, STATUS_COLORS
 from .model import FREE_DECAY, LabState
 
@@ -31,9 +32,6 @@ def _nice_ticks(lo, hi, n=5):
     mag = 10 ** np.floor(np.log10(raw))
     step = mag * min((m for m in (1, 2, 2.5, 5, 10) if m * mag >= raw), default=10)
     return np.arange(np.ceil(lo / step) * step, hi + 0.5 * step, step), step
-
-
-_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
 def readable(v: float, digits: int = 4) -> str:
